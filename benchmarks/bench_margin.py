@@ -1,0 +1,61 @@
+"""Benchmark of the delay-margin engine (issue 2): prints median wall times on this machine.
+
+Targets: the 150-entry Table < 50 ms, one margin < 0.3 ms, one spectral cross-check < 20 ms.
+Run: ``.venv/bin/python benchmarks/bench_margin.py``.
+"""
+
+from __future__ import annotations
+
+import platform
+import statistics
+import time
+from collections.abc import Callable
+
+from ncs_testbed.direct_method import delay_margin
+from ncs_testbed.frequency import frequency_margins
+from ncs_testbed.loop import paper_equation
+from ncs_testbed.spectral import crosscheck
+from ncs_testbed.table import delay_margin_table
+
+
+def median_seconds(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
+    """Median over ``repeats`` of the mean time of ``inner`` calls (s)."""
+    fn()  # warm-up: imports, caches
+    samples = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(inner):
+            fn()
+        samples.append((time.perf_counter() - start) / inner)
+    return statistics.median(samples)
+
+
+def main() -> None:
+    """Time each operation and print one line per figure."""
+    eq = paper_equation(0.3, 1.0)
+    result = delay_margin(eq)
+    figures = [
+        ("table (150 margins)", median_seconds(lambda: delay_margin_table("paper"), 21), 50e-3),
+        ("one margin", median_seconds(lambda: delay_margin(eq), 21, inner=200), 0.3e-3),
+        (
+            "one spectral cross-check",
+            median_seconds(lambda: crosscheck(eq, result.tau_star, result.omega_c), 21),
+            20e-3,
+        ),
+        ("one frequency-margin set", median_seconds(lambda: frequency_margins(eq), 21), None),
+    ]
+    print(
+        f"# {platform.python_implementation()} {platform.python_version()}, "
+        f"{platform.machine()}, median of 21 runs"
+    )
+    for name, seconds, target in figures:
+        verdict = (
+            ""
+            if target is None
+            else (f"  target < {target * 1e3:g} ms: {'met' if seconds < target else 'MISSED'}")
+        )
+        print(f"{name:<28} {seconds * 1e3:9.3f} ms{verdict}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,88 @@
+"""Options and output helpers shared by the subcommands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from typing import Any
+
+import numpy as np
+
+from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
+from ncs_testbed.loop import loop_equation, paper_equation
+from ncs_testbed.quasipoly import QuasiPolynomial
+
+__all__ = ["add_loop_options", "emit_json", "equation_from_args", "finite_or_none"]
+
+
+def _finite(text: str) -> float:
+    """Argparse type: a finite float (NaN and infinities refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = True) -> None:
+    """--kp/--ki/--kd, --motor (with --alpha/--voltage for lab presets), --coefficients."""
+    parser.add_argument("--kp", type=_finite, default=0.3, help="proportional gain (default 0.3)")
+    parser.add_argument(
+        "--ki", type=_finite, default=1.0, help="integral gain, 1/s (default 1.0; 0 = P control)"
+    )
+    parser.add_argument("--kd", type=_finite, default=0.0, help="derivative gain, s (default 0)")
+    parser.add_argument(
+        "--motor",
+        default="ayasun",
+        choices=MOTOR_PRESETS,
+        metavar="NAME",
+        help="motor preset: ayasun (document 000) or lab-1 ... lab-12 (document 003)",
+    )
+    parser.add_argument(
+        "--alpha", type=_finite, default=2.5, help="lab motors: L_A coefficient of eq. 3.22"
+    )
+    parser.add_argument(
+        "--voltage", type=_finite, default=220.0, help="lab motors: rated armature voltage, V"
+    )
+    if coefficients:
+        parser.add_argument(
+            "--coefficients",
+            choices=("physical", "paper"),
+            default="physical",
+            help="physical: from the motor constants; paper: document 000's printed equation",
+        )
+
+
+def equation_from_args(args: argparse.Namespace) -> QuasiPolynomial:
+    """The characteristic equation that the loop options describe."""
+    if getattr(args, "coefficients", "physical") == "paper":
+        if args.motor != "ayasun" or args.kd != 0.0:
+            raise ValueError("--coefficients paper applies to the ayasun motor under PI control")
+        return paper_equation(args.kp, args.ki)
+    motor = get_motor(args.motor, alpha=args.alpha, rated_voltage=args.voltage)
+    return loop_equation(motor, args.kp, args.ki, args.kd)
+
+
+def finite_or_none(value: Any) -> Any:
+    """Replace non-finite floats by None (JSON has no inf or nan), recursively."""
+    if isinstance(value, dict):
+        return {k: finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite_or_none(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return finite_or_none(value.tolist())
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    return value
+
+
+def emit_json(obj: Any) -> None:
+    """Print one JSON document; infinities and NaN become null."""
+    json.dump(finite_or_none(obj), sys.stdout, indent=2, allow_nan=False)
+    sys.stdout.write("\n")

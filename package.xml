@@ -1,0 +1,22 @@
+<?xml version="1.0"?>
+<package format="3">
+  <name>ncs_testbed</name>
+  <version>0.1.0</version>
+  <description>
+    Testbed for networked control with time delay: a simulated DC motor, a PI speed controller
+    and delay relays as separate rclpy nodes, with the exact analytic delay margin to compare.
+  </description>
+  <maintainer email="maintainers@ncs-testbed.invalid">ncs_testbed maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-scipy</exec_depend>
+
+  <test_depend>ament_index_python</test_depend>
+  <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
