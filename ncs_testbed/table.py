@@ -90,16 +90,16 @@ def delay_margin_table(coefficients: Coefficients = "paper") -> list[TableEntry]
             )
             result = delay_margin(eq)
             published = PAPER_TABLE[(kp, ki)]
-            diff = result.tau_star - published
+            diff = float(result.tau_star - published)
             out.append(
                 TableEntry(
                     kp=kp,
                     ki=ki,
-                    tau_star=result.tau_star,
-                    omega_c=result.omega_c,
+                    tau_star=float(result.tau_star),
+                    omega_c=float(result.omega_c),
                     paper=published,
                     difference=diff,
-                    agrees=math.isfinite(diff) and abs(diff) <= TOLERANCE,
+                    agrees=bool(math.isfinite(diff) and abs(diff) <= TOLERANCE),
                 )
             )
     return out

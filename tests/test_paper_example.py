@@ -72,7 +72,7 @@ def test_crosschecked_by_spectral_method(printed):
 
 def test_physical_constants_close_to_printed():
     # The listed constants (with B = 47.3e-6) give p1 = 60.340 instead of the printed 60.404,
-    # so τ* moves a little: 0.047116 s against the printed 0.04713, a 0.03 % difference.
+    # so τ* moves a little: 0.047123 s against the printed 0.04713 (it rounds to 0.04712).
     result = delay_margin(loop_equation(AYASUN_2013, 0.3, 1.0))
     assert result.classification == "delay-dependent"
     assert result.tau_star == pytest.approx(0.04713, rel=5e-4)

@@ -43,13 +43,13 @@ def run(args: argparse.Namespace) -> int:
 def _as_text(rows: list[ApproximationLimit], tau_star: float) -> str:
     """One line per approximant: limit, crossing frequency, error."""
     lines = [
-        f"Exact τ* = {tau_star:.6f} s (direct method)",
+        f"Exact τ* = {tau_star:.9f} s (direct method)",
         f"{'model':<16}{'τ limit (s)':>14}{'ω (rad/s)':>12}{'error (s)':>13}{'rel. error':>12}",
     ]
     for r in rows:
         name = f"{'Padé' if r.kind == 'pade' else 'cascaded lag'} {r.order}"
         lines.append(
-            f"{name:<16}{r.tau_limit:>14.6f}{r.omega:>12.3f}{r.error:>13.2e}"
+            f"{name:<16}{r.tau_limit:>14.9f}{r.omega:>12.3f}{r.error:>13.2e}"
             f"{r.relative_error:>12.2e}"
         )
     return "\n".join(lines)

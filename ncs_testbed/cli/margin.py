@@ -119,9 +119,9 @@ def _as_text(
         lines.append(f"  ω = {f.omega:.3f} rad/s: RT = {rt:+d} ({word[rt]})")
     lines += ["", f"Classification: {r.classification}"]
     if r.classification == "delay-dependent":
-        lines.append(f"  τ* = {r.tau_star:.5f} s at ω_c = {r.omega_c:.3f} rad/s (RT = +1)")
+        lines.append(f"  τ* = {r.tau_star:.6f} s at ω_c = {r.omega_c:.4f} rad/s (RT = +1)")
     lines.append(f"Stability intervals on [0, {r.tau_max:.4g}] s: {_intervals(r.intervals)}")
-    lines.append(f"Frequency domain: min PM/ω_gc = {freq_delay_margin:.5f} s")
+    lines.append(f"Frequency domain: min PM/ω_gc = {freq_delay_margin:.6f} s")
     if check is not None:
         lines.append(
             "Cross-check (spectral collocation + Newton): rightmost root at τ* = "
@@ -146,13 +146,19 @@ def _roots(roots: np.ndarray) -> str:
 
 def _w_text(w: np.ndarray) -> str:
     """W in descending powers of ω, four significant digits, as the paper prints it."""
-    terms = []
+    text = ""
     for k in range(len(w) - 1, -1, -1):
         if w[k] == 0:
             continue
         power = f"ω^{2 * k}" if k else ""
-        terms.append(f"{w[k]:+.4g}{power}")
-    return " ".join(terms).lstrip("+")
+        magnitude = "" if (abs(w[k]) == 1 and k) else f"{abs(w[k]):.4g}"
+        sign = "−" if w[k] < 0 else "+"
+        text += (
+            f" {sign} {magnitude}{power}"
+            if text
+            else f"{'−' if w[k] < 0 else ''}{magnitude}{power}"
+        )
+    return text or "0"
 
 
 def _intervals(intervals: tuple[tuple[float, float], ...]) -> str:

@@ -1,0 +1,122 @@
+"""The ``ncs-testbed`` subcommands, run in-process through ``main`` (no DDS involved)."""
+
+import csv
+import io
+import json
+
+import pytest
+
+from ncs_testbed.cli import main
+
+
+def run_json(capsys, *argv):
+    assert main(list(argv)) == 0
+    return json.loads(capsys.readouterr().out)
+
+
+def test_margin_json_fields(capsys):
+    out = run_json(
+        capsys, "margin", "--kp", "0.3", "--ki", "1.0", "--coefficients", "paper", "--json"
+    )
+    # Document 000 §4.1: τ* = 0.04713 s at 18.944 rad/s, RT = +1 (half a printed unit).
+    assert out["tau_star"] == pytest.approx(0.04713, abs=5e-6)
+    assert out["omega_c"] == pytest.approx(18.944, abs=5e-4)
+    assert out["root_tendency"] == 1
+    assert out["classification"] == "delay-dependent"
+    assert out["crossings"][0] == {
+        "omega": out["omega_c"],
+        "tau": out["tau_star"],
+        "root_tendency": 1,
+    }
+    assert out["intervals"][0] == [0.0, out["tau_star"]]
+    assert out["crosscheck"]["confirms"] is True
+    assert out["crosscheck"]["root_imag"] == pytest.approx(out["omega_c"], abs=1e-8)
+    assert out["frequency_margins"]["delay_margin"] == pytest.approx(out["tau_star"], rel=1e-8)
+
+
+def test_margin_default_motor_text(capsys):
+    assert main(["margin"]) == 0
+    text = capsys.readouterr().out
+    for step in ("Step 1.", "Step 2.", "Step 3.", "Step 4.", "Classification: delay-dependent"):
+        assert step in text
+    assert "confirmed" in text
+
+
+def test_margin_p_control_has_no_spurious_zero_root(capsys):
+    # Ki = 0: the controller has no integrator, so P = D(s), not s·D(s).
+    out = run_json(capsys, "margin", "--ki", "0", "--json")
+    assert out["classification"] != "zero-root"
+    assert len(out["p"]) == 3
+
+
+def test_margin_delay_independent_json_uses_null(capsys):
+    # A tiny P gain on the Ayasun motor: |L| < 1 everywhere, so τ* is infinite → JSON null.
+    out = run_json(capsys, "margin", "--kp", "0.001", "--ki", "0", "--json")
+    assert out["classification"] == "delay-independent"
+    assert out["tau_star"] is None
+    assert out["intervals"] == [[0.0, None]]
+
+
+def test_margin_lab_motor(capsys):
+    out = run_json(capsys, "margin", "--motor", "lab-3", "--kp", "1.0", "--ki", "5.0", "--json")
+    assert out["classification"] in ("delay-dependent", "delay-independent", "unstable-at-zero")
+    if out["classification"] == "delay-dependent":
+        assert out["crosscheck"]["confirms"] is True
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["margin", "--kp", "nan"], "must be finite"),
+        (["margin", "--motor", "lab-13"], "invalid choice"),
+        (["margin", "--kp", "abc"], "not a number"),
+    ],
+)
+def test_margin_bad_options_exit_2(capsys, argv, message):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_margin_all_zero_gains(capsys):
+    assert main(["margin", "--kp", "0", "--ki", "0"]) == 2
+    assert "no feedback" in capsys.readouterr().err
+
+
+def test_paper_coefficients_only_for_ayasun(capsys):
+    assert main(["margin", "--motor", "lab-1", "--coefficients", "paper"]) == 2
+    assert "ayasun" in capsys.readouterr().err
+
+
+def test_table_json(capsys):
+    rows = run_json(capsys, "table", "--coefficients", "paper", "--json")
+    assert len(rows) == 150
+    assert set(rows[0]) >= {"kp", "ki", "tau_star", "omega_c", "paper"}
+    assert sum(r["agrees"] for r in rows) == 149
+
+
+def test_table_text_names_the_disagreement(capsys):
+    assert main(["table"]) == 0
+    text = capsys.readouterr().out
+    assert "149 of 150 entries agree" in text
+    assert "Kp = 0.9, Ki = 0.2" in text
+    assert "misprint" in text
+
+
+def test_table_csv(capsys):
+    assert main(["table", "--csv"]) == 0
+    rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
+    assert len(rows) == 150
+    assert float(rows[0]["paper"]) == 0.20612
+
+
+def test_approximations(capsys):
+    rows = run_json(capsys, "approximations", "--coefficients", "paper", "--json")
+    pade = [r for r in rows if r["kind"] == "pade"]
+    lag = [r for r in rows if r["kind"] == "lag"]
+    assert [r["order"] for r in pade] == [1, 2, 3, 4, 5, 6]
+    assert [r["order"] for r in lag] == list(range(1, 11))
+    assert abs(pade[-1]["relative_error"]) < abs(pade[0]["relative_error"])
+    assert main(["approximations"]) == 0
+    assert "Padé 6" in capsys.readouterr().out
