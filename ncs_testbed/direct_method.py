@@ -46,6 +46,8 @@ CLASSIFICATIONS = ("delay-dependent", "delay-independent", "unstable-at-zero", "
 # separating any roots that differ in the sixth significant digit.
 _REAL_TOL = 1e-6
 _CLUSTER_TOL = 1e-6
+# How far (relative) Newton may move a crossing frequency from the root of W it started at.
+_POLISH_REACH = 1e-2
 # A delay-free root with |Re s| below this (relative to |s|) is on the imaginary axis.
 _AXIS_TOL = 1e-9
 
@@ -307,26 +309,36 @@ def _phase(equation: QuasiPolynomial, omega: float) -> float:
 def _newton_polish(equation: QuasiPolynomial, omega: float, theta: float) -> tuple[float, float]:
     """Refine (ω, τ) by Newton on Re/Im of Δ(jω, τ) = 0; returns (ω, θ = ωτ mod 2π).
 
-    ∂Δ/∂ω = j·∂Δ/∂s and ∂Δ/∂τ = −jω·Q(jω)·e^{−jωτ}. A step that would move ω by more than
-    _CLUSTER_TOL relative is refused (it means Newton left the root the polynomial gave).
+    ∂Δ/∂ω = j·∂Δ/∂s and ∂Δ/∂τ = −jω·Q(jω)·e^{−jωτ}. The companion-matrix root of W can be
+    inaccurate in relative terms for a root far smaller than the others (its absolute error
+    scales with the largest root), so up to 30 steps are allowed. The refined point is kept only
+    if Newton converged and stayed within _POLISH_REACH of the start; otherwise the unpolished
+    root is returned rather than a root of another branch.
     """
     tau = theta / omega
     w0 = omega
-    for _ in range(8):
+    converged = False
+    for _ in range(30):
         s = 1j * omega
         f = equation(s, tau)
         d_omega = 1j * equation.ds(s, tau)
         d_tau = -s * equation.q_at(s) * np.exp(-s * tau)
         # Cramer's rule on the real 2×2 system [Re; Im] of d_omega·δω + d_tau·δτ = −f.
         det = d_omega.real * d_tau.imag - d_tau.real * d_omega.imag
-        if det == 0.0:
+        if det == 0.0 or not math.isfinite(det):
             break
         step_omega = (-f.real * d_tau.imag + f.imag * d_tau.real) / det
         step_tau = (-f.imag * d_omega.real + f.real * d_omega.imag) / det
         omega, tau = omega + step_omega, tau + step_tau
-        if abs(step_omega) <= 1e-15 * omega and abs(step_tau) <= 1e-15 * max(abs(tau), 1e-300):
+        if not (math.isfinite(omega) and omega > 0.0):
             break
-    if not (math.isfinite(omega) and abs(omega - w0) <= _CLUSTER_TOL * w0):
+        # Rounding can keep the last steps at ~1e-15 relative instead of 0: stop there, and call
+        # anything below 1e-12 relative converged.
+        small = max(abs(step_omega) / omega, abs(step_tau) / max(abs(tau), 1e-300))
+        converged = small <= 1e-12
+        if small <= 1e-15:
+            break
+    if not (converged and abs(omega - w0) <= _POLISH_REACH * w0):
         return w0, theta
     theta = (omega * tau) % (2.0 * math.pi)
     return omega, (0.0 if theta > 2.0 * math.pi - 1e-12 else theta)

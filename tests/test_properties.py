@@ -11,6 +11,7 @@ any wrong branch (which is off by a whole period).
 """
 
 import math
+import os
 
 import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
@@ -22,7 +23,9 @@ from ncs_testbed.quasipoly import QuasiPolynomial
 from ncs_testbed.spectral import crosscheck, rightmost_roots
 
 SETTINGS = settings(
-    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.filter_too_much]
+    max_examples=int(os.environ.get("NCS_HYPOTHESIS_EXAMPLES", "40")),
+    deadline=None,
+    suppress_health_check=[HealthCheck.filter_too_much],
 )
 
 pole = st.floats(min_value=0.2, max_value=20.0)
