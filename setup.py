@@ -34,5 +34,12 @@ setup(
     ],
     extras_require={"test": ["pytest>=8", "hypothesis>=6.100", "ruff>=0.6"]},
     zip_safe=True,
-    entry_points={"console_scripts": ["ncs-testbed = ncs_testbed.cli:main"]},
+    entry_points={
+        "console_scripts": [
+            "ncs-testbed = ncs_testbed.cli:main",
+            "dc_motor_sim = dc_motor_sim.node:main",
+            "pi_controller = pi_controller.node:main",
+            "delay_relay = delay_relay.node:main",
+        ]
+    },
 )

@@ -7,12 +7,11 @@ import sys
 from collections.abc import Sequence
 
 from ncs_testbed import __version__
-from ncs_testbed.cli import approximations, margin, table
-from ncs_testbed.quasipoly import MarginError
+from ncs_testbed.cli import approximations, margin, run, table
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = (margin, table, approximations)
+_SUBCOMMANDS = (margin, table, approximations, run)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,7 +33,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return int(args.run(args) or 0)
-    except (MarginError, ValueError) as exc:
+    except ValueError as exc:  # MarginError, SpecError and the cores' config errors
         # Bad input is reported in one line, never as a traceback.
         print(f"ncs-testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2

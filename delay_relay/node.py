@@ -1,0 +1,422 @@
+"""``delay_relay`` node: a network channel (delay, jitter, loss, order) on any ROS 2 topic.
+
+The relay never decodes a message: it subscribes raw to ``input_topic``, holds the serialized
+bytes in a :class:`delay_relay.channel.Channel`, and publishes the same bytes on
+``output_topic`` when they are due. The message type and QoS are discovered from the graph (the
+first publisher of the input topic), or given by ``message_type``.
+
+Timing in wall mode. The delay counts from the message's arrival at the relay, so the
+middleware's latency on the hops into and out of the relay adds to it; the motor measures the
+total from the stamps and the launcher reports it. (The sender's source timestamp would remove
+the first hop, but rclpy's EventsExecutor cannot deliver MessageInfo to a callback, and the
+default executor costs several times more CPU per message.) :func:`spin_releasing` runs the
+node in one thread, waking at the earliest due time (with the timer slack at 1 ns, so that the
+kernel does not defer the wake-up by its default 50 µs); the release error (publish time −
+scheduled time) is measured for every message.
+
+Every parameter can be changed at runtime; a value the channel refuses is rejected with its
+reason and the old value stays. Statistics go out on ``diagnostics`` every
+``statistics_period``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import importlib
+import sys
+import threading
+import time
+from collections import deque
+from typing import Any
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+
+from delay_relay.channel import ORDER_POLICIES, Channel
+from delay_relay.loss import LOSS_KINDS, make_loss_model
+from delay_relay.models import DELAY_KINDS, ChannelConfigError, make_delay_model
+
+__all__ = ["DelayRelayNode", "main"]
+
+_PR_SET_TIMERSLACK = 29
+_DISCOVERY_PERIOD_S = 0.1
+_IDLE_WAIT_S = 0.05
+
+# Parameter name → (default, description, range or None).
+_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
+    "input_topic": ("input", "topic to read (relative names are remappable)", None),
+    "output_topic": ("output", "topic to write", None),
+    "message_type": ("", "pkg/msg/Type; empty = discover from the input's publishers", None),
+    "delay_model": ("constant", f"one of {', '.join(DELAY_KINDS)}", None),
+    "delay": (0.0, "constant delay, s", (0.0, 3600.0)),
+    "delay_low": (0.0, "uniform: lower bound, s", (0.0, 3600.0)),
+    "delay_high": (0.0, "uniform: upper bound, s", (0.0, 3600.0)),
+    "delay_mean": (
+        0.0,
+        "normal: mean; shifted_exponential: mean of the exponential part, s",
+        (0.0, 3600.0),
+    ),
+    "delay_std": (0.0, "normal: standard deviation, s", (0.0, 3600.0)),
+    "delay_min": (0.0, "normal: truncation point; shifted_exponential: minimum, s", (0.0, 3600.0)),
+    "trace_file": ("", "trace: CSV file of per-message delays in s (looped)", None),
+    "loss_model": ("none", f"one of {', '.join(LOSS_KINDS)}", None),
+    "loss_p": (0.0, "bernoulli: loss probability", (0.0, 1.0)),
+    "ge_p_good_to_bad": (0.0, "gilbert_elliott: P(good → bad) per message", (0.0, 1.0)),
+    "ge_p_bad_to_good": (1.0, "gilbert_elliott: P(bad → good) per message", (0.0, 1.0)),
+    "ge_loss_good": (0.0, "gilbert_elliott: loss probability in the good state", (0.0, 1.0)),
+    "ge_loss_bad": (1.0, "gilbert_elliott: loss probability in the bad state", (0.0, 1.0)),
+    "order": ("fifo", f"one of {', '.join(ORDER_POLICIES)}", None),
+    "seed": (0, "seed of the delay and loss draws", (0, 2**31 - 1)),
+    "max_in_flight": (
+        1000,
+        "queue bound; the oldest message is dropped on overflow",
+        (1, 1_000_000),
+    ),
+    "statistics_period": (1.0, "diagnostics period, s", (0.01, 3600.0)),
+}
+
+
+def _descriptor(default: Any, text: str, bounds: tuple[float, float] | None) -> ParameterDescriptor:
+    d = ParameterDescriptor(description=text)
+    if bounds is not None and isinstance(default, float):
+        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
+    elif bounds is not None and isinstance(default, int):
+        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
+    return d
+
+
+def build_delay_model(p: dict[str, Any]):
+    """The delay model that the relay parameters describe (raises ChannelConfigError)."""
+    kind = p["delay_model"]
+    args = {
+        "constant": {"delay": p["delay"]},
+        "uniform": {"low": p["delay_low"], "high": p["delay_high"]},
+        "normal": {"mean": p["delay_mean"], "std": p["delay_std"], "minimum": p["delay_min"]},
+        "shifted_exponential": {"minimum": p["delay_min"], "mean": p["delay_mean"]},
+        "trace": {"path": p["trace_file"]},
+    }
+    if kind not in args:
+        raise ChannelConfigError(
+            f"delay_model must be one of {', '.join(DELAY_KINDS)}, got {kind!r}"
+        )
+    return make_delay_model(kind, **args[kind])
+
+
+def build_loss_model(p: dict[str, Any]):
+    """The loss model that the relay parameters describe (raises ChannelConfigError)."""
+    kind = p["loss_model"]
+    args = {
+        "none": {},
+        "bernoulli": {"p": p["loss_p"]},
+        "gilbert_elliott": {
+            "p_good_to_bad": p["ge_p_good_to_bad"],
+            "p_bad_to_good": p["ge_p_bad_to_good"],
+            "loss_in_good": p["ge_loss_good"],
+            "loss_in_bad": p["ge_loss_bad"],
+        },
+    }
+    if kind not in args:
+        raise ChannelConfigError(f"loss_model must be one of {', '.join(LOSS_KINDS)}, got {kind!r}")
+    return make_loss_model(kind, **args[kind])
+
+
+def _message_class(type_name: str):
+    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not available here)."""
+    parts = type_name.split("/")
+    if len(parts) != 3 or parts[1] != "msg" or not all(parts):
+        raise ChannelConfigError(f"message_type must look like pkg/msg/Type, got {type_name!r}")
+    try:
+        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
+    except (ImportError, AttributeError):
+        raise ChannelConfigError(f"message type {type_name!r} is not installed") from None
+
+
+def _set_thread_timer_slack(ns: int) -> None:
+    """Linux prctl(PR_SET_TIMERSLACK) for the calling thread; a no-op elsewhere."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(_PR_SET_TIMERSLACK, ns, 0, 0, 0)
+
+
+class DelayRelayNode(Node):
+    """Relay with a delay/loss channel between two topics of any type.
+
+    Parameters
+    ----------
+    node_name : str
+        ROS node name.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+    """
+
+    def __init__(
+        self, node_name: str = "delay_relay", *, release_timer: bool = True, **kwargs
+    ) -> None:
+        super().__init__(node_name, **kwargs)
+        for name, (default, text, bounds) in _PARAMETERS.items():
+            self.declare_parameter(name, default, _descriptor(default, text, bounds))
+        p = self._values()
+        self._lock = threading.Lock()
+        self._channel = Channel(
+            build_delay_model(p),
+            build_loss_model(p),
+            order=p["order"],
+            max_in_flight=p["max_in_flight"],
+            seed=p["seed"],
+        )
+        self._sub = None
+        self._pub = None
+        self._type_name = ""
+        self._discovery_timer = None
+        self._connect()
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self._stats_timer = self.create_timer(p["statistics_period"], self._publish_statistics)
+        self.add_on_set_parameters_callback(self._validate_parameters)
+        self.add_post_set_parameters_callback(self._apply_parameters)
+        # Without the precise loop of main() (e.g. a node built in a test and spun by any
+        # executor), a 1 ms timer releases what is due; main() turns it off.
+        self._release_timer = self.create_timer(0.001, self.release_due) if release_timer else None
+
+    # -- parameters ---------------------------------------------------------------------------
+
+    def _values(self, changes: dict[str, Any] | None = None) -> dict[str, Any]:
+        values = {n: self.get_parameter(n).value for n in _PARAMETERS}
+        values.update(changes or {})
+        return values
+
+    def _validate_parameters(self, params: list[Parameter]) -> SetParametersResult:
+        """Build the models the new values describe; refuse with the channel's reason."""
+        p = self._values({q.name: q.value for q in params})
+        try:
+            build_delay_model(p)
+            build_loss_model(p)
+            if p["order"] not in ORDER_POLICIES:
+                raise ChannelConfigError(
+                    f"order must be one of {', '.join(ORDER_POLICIES)}, got {p['order']!r}"
+                )
+            if p["message_type"]:
+                _message_class(p["message_type"])
+            for name in ("input_topic", "output_topic"):
+                if not p[name]:
+                    raise ChannelConfigError(f"{name} must not be empty")
+        except ChannelConfigError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return SetParametersResult(successful=True)
+
+    def _apply_parameters(self, params: list[Parameter]) -> None:
+        """Apply accepted changes: new models apply to messages received from now on."""
+        names = {q.name for q in params}
+        p = self._values()
+        with self._lock:
+            if names & {
+                "delay_model",
+                "delay",
+                "delay_low",
+                "delay_high",
+                "delay_mean",
+                "delay_std",
+                "delay_min",
+                "trace_file",
+            }:
+                self._channel.set_delay_model(build_delay_model(p))
+            if names & {
+                "loss_model",
+                "loss_p",
+                "ge_p_good_to_bad",
+                "ge_p_bad_to_good",
+                "ge_loss_good",
+                "ge_loss_bad",
+            }:
+                self._channel.set_loss_model(build_loss_model(p))
+            if "order" in names:
+                self._channel.set_order(p["order"])
+            if "max_in_flight" in names:
+                self._channel.set_max_in_flight(p["max_in_flight"])
+            if "seed" in names:
+                self._channel.reseed(p["seed"])
+        if names & {"input_topic", "output_topic", "message_type"}:
+            self._disconnect()
+            self._connect()
+        if "statistics_period" in names:
+            self._stats_timer.cancel()
+            self.destroy_timer(self._stats_timer)
+            self._stats_timer = self.create_timer(p["statistics_period"], self._publish_statistics)
+        self.get_logger().info(
+            "parameters changed: " + ", ".join(f"{q.name}={q.value!r}" for q in params)
+        )
+
+    # -- graph --------------------------------------------------------------------------------
+
+    def _connect(self) -> None:
+        """Create the raw subscription and the publisher now, or once the type is discovered."""
+        type_name = self.get_parameter("message_type").value
+        if type_name:
+            self._create_endpoints(type_name, QoSProfile(depth=100))
+        else:
+            self._discovery_timer = self.create_timer(_DISCOVERY_PERIOD_S, self._discover)
+
+    def _disconnect(self) -> None:
+        if self._discovery_timer is not None:
+            self._discovery_timer.cancel()
+            self.destroy_timer(self._discovery_timer)
+            self._discovery_timer = None
+        if self._sub is not None:
+            self.destroy_subscription(self._sub)
+            self._sub = None
+        with self._lock:
+            if self._pub is not None:
+                self.destroy_publisher(self._pub)
+                self._pub = None
+
+    def _discover(self) -> None:
+        """Take the type and QoS of the first publisher of the input topic."""
+        topic = self.resolve_topic_name(self.get_parameter("input_topic").value)
+        infos = [
+            i for i in self.get_publishers_info_by_topic(topic) if i.node_name != self.get_name()
+        ]
+        if not infos:
+            return
+        info = infos[0]
+        # Copy what a subscriber must match (reliability, durability); the discovered profile's
+        # other fields (history UNKNOWN, depth 0) cannot be used to create an endpoint.
+        qos = QoSProfile(
+            depth=100,
+            reliability=info.qos_profile.reliability,
+            durability=info.qos_profile.durability,
+        )
+        self._discovery_timer.cancel()
+        self.destroy_timer(self._discovery_timer)
+        self._discovery_timer = None
+        self._create_endpoints(info.topic_type, qos)
+
+    def _create_endpoints(self, type_name: str, qos: QoSProfile) -> None:
+        msg_class = _message_class(type_name)
+        p = self._values()
+        pub = self.create_publisher(msg_class, p["output_topic"], qos)
+        with self._lock:
+            self._pub = pub
+        self._sub = self.create_subscription(
+            msg_class, p["input_topic"], self._on_message, qos, raw=True
+        )
+        self._type_name = type_name
+        self.get_logger().info(
+            f"relaying {type_name}: {self.resolve_topic_name(p['input_topic'])} → "
+            f"{self.resolve_topic_name(p['output_topic'])}"
+        )
+
+    # -- data path ----------------------------------------------------------------------------
+
+    def _on_message(self, data: bytes) -> None:
+        """Queue the serialized bytes; the delay counts from now."""
+        now = time.time_ns()
+        with self._lock:
+            self._channel.offer(now, data)
+
+    def next_due_ns(self) -> int | None:
+        """Wall time (ns) at which the next message is due, or None when nothing is queued."""
+        with self._lock:
+            return self._channel.next_due_ns()
+
+    def release_due(self) -> None:
+        """Publish every message that is due now and record each one's release error."""
+        with self._lock:
+            releases = self._channel.release(time.time_ns())
+            pub = self._pub
+        for r in releases:
+            start = time.time_ns()
+            if pub is not None:
+                pub.publish(r.payload)
+            with self._lock:
+                self._channel.record_release_error(start - r.release_ns)
+
+    def _publish_statistics(self) -> None:
+        """Channel counters and delay statistics as one DiagnosticStatus."""
+        with self._lock:
+            stats = self._channel.stats().to_dict()
+            describe = self._channel.describe()
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name())
+        status.message = f"relaying {self._type_name}" if self._type_name else "waiting for input"
+        values = {**stats, "message_type": self._type_name, "channel": describe}
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self._diag_pub.publish(arr)
+
+
+class _WakeLead:
+    """How early to ask for a wake-up: the running median of the observed oversleep.
+
+    The kernel wakes a sleeping thread some tens of µs after the requested time on this machine
+    (measured: median ≈ 50 µs with the timer slack at 1 ns). Asking that much earlier and
+    spinning the few remaining µs puts the median release error near zero at a small CPU cost,
+    where a plain sleep would be late by the whole oversleep every time.
+    """
+
+    def __init__(self, window: int = 64, cap_ns: int = 300_000) -> None:
+        self._samples: deque[int] = deque(maxlen=window)
+        self._cap = cap_ns
+        self.ns = 50_000
+
+    def record(self, oversleep_ns: int) -> None:
+        self._samples.append(min(max(oversleep_ns, 0), self._cap))
+        self.ns = sorted(self._samples)[len(self._samples) // 2]
+
+
+def spin_releasing(node: DelayRelayNode, executor: rclpy.executors.Executor) -> None:
+    """Spin until shutdown, waking at each message's due time to release it.
+
+    One thread does everything: a release thread would have to win the GIL from the executor
+    (Python's switch interval is 5 ms), which is where release errors of milliseconds come from.
+    """
+    _set_thread_timer_slack(1)
+    lead = _WakeLead()
+    context = node.context
+    while context.ok():
+        due = node.next_due_ns()
+        now = time.time_ns()
+        if due is None:
+            executor.spin_once(timeout_sec=_IDLE_WAIT_S)
+            continue
+        wake = due - lead.ns
+        if wake > now:
+            executor.spin_once(timeout_sec=min((wake - now) * 1e-9, _IDLE_WAIT_S))
+            after = time.time_ns()
+            if after >= wake:
+                lead.record(after - wake)
+            continue  # look again: a message that arrived meanwhile may be due sooner
+        while time.time_ns() < due:  # at most lead.ns (≤ 300 µs) of spinning
+            pass
+        node.release_due()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run ncs_testbed delay_relay``."""
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = DelayRelayNode(release_timer=False)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        spin_releasing(node, executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ChannelConfigError as exc:
+        print(f"delay_relay: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,252 @@
+"""``ncs-testbed run``: start the four-node loop over DDS, show its status, print a summary."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+from ncs_testbed.cli._common import emit_json, finite_or_none
+from ncs_testbed.ros.loop import LoopSpec, RelaySpec, SpecError, running_loop
+from ncs_testbed.ros.summary import status_line, summarize
+
+__all__ = ["parse_model", "register", "run"]
+
+# Short keys of --*-delay / --*-loss → RelaySpec fields, per model kind.
+_DELAY_KEYS = {
+    "constant": {"delay": "delay"},
+    "uniform": {"low": "delay_low", "high": "delay_high"},
+    "normal": {"mean": "delay_mean", "std": "delay_std", "min": "delay_min"},
+    "shifted_exponential": {"min": "delay_min", "mean": "delay_mean"},
+    "trace": {"file": "trace_file"},
+}
+_LOSS_KEYS = {
+    "none": {},
+    "bernoulli": {"p": "loss_p"},
+    "gilbert_elliott": {
+        "p_gb": "ge_p_good_to_bad",
+        "p_bg": "ge_p_bad_to_good",
+        "loss_good": "ge_loss_good",
+        "loss_bad": "ge_loss_bad",
+    },
+}
+
+
+def parse_model(text: str, table: dict[str, dict[str, str]], kind_field: str) -> dict[str, Any]:
+    """``KIND[:key=value,...]`` → RelaySpec fields, e.g. ``uniform:low=0.01,high=0.03``.
+
+    Raises
+    ------
+    SpecError
+        On an unknown kind or key, or a value that is not a number (except trace files).
+    """
+    kind, _, rest = text.partition(":")
+    if kind not in table:
+        raise SpecError(f"unknown model {kind!r}: choose from {', '.join(table)}")
+    fields: dict[str, Any] = {kind_field: kind}
+    for item in filter(None, rest.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq or key not in table[kind]:
+            keys = ", ".join(table[kind]) or "none"
+            raise SpecError(f"{kind}: unknown parameter {key!r} (parameters: {keys})")
+        target = table[kind][key]
+        if target == "trace_file":
+            fields[target] = value
+            continue
+        try:
+            fields[target] = float(value)
+        except ValueError:
+            raise SpecError(f"{kind}: {key} must be a number, got {value!r}") from None
+    return fields
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``run`` subparser."""
+    p = sub.add_parser(
+        "run",
+        help="run the delayed loop as separate ROS 2 processes over DDS",
+        description="Start dc_motor_sim, pi_controller and two delay_relay processes.",
+    )
+    g = p.add_argument_group("controller and motor")
+    g.add_argument("--kp", type=float, default=0.3, help="proportional gain (default 0.3)")
+    g.add_argument("--ki", type=float, default=1.0, help="integral gain, 1/s (default 1.0)")
+    g.add_argument("--integrator", default="backward", help="forward, backward or tustin")
+    g.add_argument("--setpoint", type=float, default=10.0, help="speed step, rad/s (10)")
+    g.add_argument("--motor", default="ayasun", help="ayasun or lab-1 ... lab-12")
+    g.add_argument("--rate-hz", type=float, default=1000.0, help="motor sampling rate (1000)")
+    g.add_argument("--command-timeout", type=float, default=0.5, help="watchdog, s (0.5)")
+    g.add_argument("--omega-trip", type=float, default=1000.0, help="trip speed, rad/s (1000)")
+    g.add_argument("--v-max", type=float, default=0.0, help="voltage limit, V (0 = none)")
+    g.add_argument("--noise-std", type=float, default=0.0, help="speed noise, rad/s (0)")
+    g = p.add_argument_group("network (one relay on each path)")
+    g.add_argument("--delay-feedback", type=float, default=None, help="constant τ_B, s")
+    g.add_argument("--delay-feedforward", type=float, default=None, help="constant τ_F, s")
+    for path in ("feedback", "feedforward"):
+        g.add_argument(
+            f"--{path}-delay",
+            default=None,
+            metavar="MODEL",
+            help="constant:delay=S | uniform:low=S,high=S | normal:mean=S,std=S,min=S | "
+            "shifted_exponential:min=S,mean=S | trace:file=CSV",
+        )
+        g.add_argument(
+            f"--{path}-loss",
+            default="none",
+            metavar="MODEL",
+            help="none | bernoulli:p=P | gilbert_elliott:p_gb=P,p_bg=P,loss_good=P,loss_bad=P",
+        )
+        g.add_argument(f"--{path}-order", default="fifo", help="fifo, reorder or drop_stale")
+    g.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
+    g = p.add_argument_group("run")
+    g.add_argument("--duration", type=float, default=5.0, help="run time, s (5)")
+    g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
+    g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
+    g.add_argument("--startup-timeout", type=float, default=30.0, help="s to wait for the loop")
+    g.add_argument("--json", action="store_true", help="print the summary as JSON")
+    g.add_argument("--no-status", action="store_true", help="no live status line")
+    p.set_defaults(run=run)
+
+
+def _relay(args: argparse.Namespace, path: str, constant: float | None) -> RelaySpec:
+    model = getattr(args, f"{path}_delay")
+    if model is not None and constant is not None:
+        raise SpecError(f"give either --delay-{path} or --{path}-delay, not both")
+    fields = parse_model(model, _DELAY_KEYS, "delay_model") if model else {}
+    if constant is not None:
+        fields = {"delay_model": "constant", "delay": float(constant)}
+    fields |= parse_model(getattr(args, f"{path}_loss"), _LOSS_KEYS, "loss_model")
+    fields["order"] = getattr(args, f"{path}_order")
+    # Distinct, reproducible streams per relay from the one --seed.
+    fields["seed"] = args.seed * 2 + (0 if path == "feedback" else 1)
+    return RelaySpec(**fields)
+
+
+def spec_from_args(args: argparse.Namespace) -> LoopSpec:
+    """The LoopSpec the options describe, validated (raises SpecError)."""
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise SpecError(f"--duration must be a positive number of s, got {args.duration}")
+    if args.seed < 0:
+        raise SpecError(f"--seed must be >= 0, got {args.seed}")
+    spec = LoopSpec(
+        kp=args.kp,
+        ki=args.ki,
+        integrator=args.integrator,
+        setpoint=args.setpoint,
+        motor=args.motor,
+        rate_hz=args.rate_hz,
+        command_timeout=args.command_timeout,
+        omega_trip=args.omega_trip,
+        v_max=args.v_max,
+        noise_std=args.noise_std,
+        seed=args.seed,
+        feedback=_relay(args, "feedback", args.delay_feedback),
+        feedforward=_relay(args, "feedforward", args.delay_feedforward),
+        params_file=args.params_file,
+    )
+    spec.validate()
+    return spec
+
+
+def run(args: argparse.Namespace) -> int:
+    """Validate, start, watch, summarise; returns the exit code."""
+    spec = spec_from_args(args)  # SpecError (a ValueError) → exit 2 before anything starts
+    out = Path(args.out or f"runs/run-{datetime.now():%Y%m%d-%H%M%S}")
+    show = not args.no_status and sys.stderr.isatty()
+    with running_loop(spec, out) as loop:
+        mon = loop.monitor
+        started = mon.spin_until(
+            lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None,
+            args.startup_timeout,
+        )
+        failed = loop.group.failed()
+        if failed is not None or not started or not mon.traces["command"]:
+            return _abort(loop, failed, f"the loop did not start within {args.startup_timeout} s")
+        start_ns = mon.step_setpoint(spec.setpoint)
+        deadline = time.monotonic() + args.duration
+        interrupted = False
+        try:
+            while (left := deadline - time.monotonic()) > 0:
+                mon.spin_for(min(left, 0.2))
+                if (failed := loop.group.failed()) is not None:
+                    return _abort(loop, failed, "a node exited during the run")
+                if not mon.context.ok():
+                    interrupted = True
+                    break
+                if show:
+                    line = status_line(mon, spec, (time.time_ns() - start_ns) * 1e-9)
+                    print(f"\r{line}", end="", file=sys.stderr, flush=True)
+        except KeyboardInterrupt:
+            interrupted = True
+        if show:
+            print(file=sys.stderr)
+        # One more round of diagnostics, so the counters cover the whole run.
+        if mon.context.ok():
+            mon.spin_for(2 * spec.diagnostics_period + 0.1)
+        summary = summarize(mon, spec, start_ns, args.duration)
+    codes = loop.group.shutdown()
+    summary["exit_codes"] = codes
+    summary["interrupted"] = interrupted
+    summary["domain"] = loop.domain
+    summary["out"] = str(out)
+    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
+    if args.json:
+        emit_json(summary)
+    else:
+        print(_as_text(summary))
+    return 130 if interrupted else 0
+
+
+def _abort(loop, failed, reason: str) -> int:
+    """Tear down and say which node failed and what it printed."""
+    loop.group.shutdown()
+    if failed is not None:
+        print(
+            f"ncs-testbed run: error: node {failed.name} exited with code {failed.returncode()}; "
+            f"its last output ({failed.log_path}):\n{failed.log_tail()}",
+            file=sys.stderr,
+        )
+    else:
+        print(f"ncs-testbed run: error: {reason}; logs in {loop.out_dir / 'logs'}", file=sys.stderr)
+    return 1
+
+
+def _as_text(s: dict[str, Any]) -> str:
+    """Human summary."""
+    r = s["response"]
+
+    def f(v: object, unit: str = "", scale: float = 1.0, fmt: str = ".4f") -> str:
+        return f"{v * scale:{fmt}}{unit}" if isinstance(v, (int, float)) else "n/a"
+
+    lines = [
+        f"Run summary ({s['out']}, ROS_DOMAIN_ID {s['domain']})",
+        f"  gains Kp = {s['kp']:g}, Ki = {s['ki']:g}; setpoint {s['setpoint']:g} rad/s",
+        f"  {s['samples']} samples over {s['duration_s']:.2f} s "
+        f"(largest gap {f(s['max_sample_gap_s'], ' ms', 1e3, '.2f')})",
+        f"  speed: final {f(r.get('final'), ' rad/s')}, "
+        f"overshoot {f(r.get('overshoot'), ' %', 1, '.1f')}, "
+        f"peak time {f(r.get('peak_time'), ' s', 1, '.3f')}, "
+        f"settling (2 %) {f(r.get('settling_time'), ' s', 1, '.3f')}",
+        f"  delay configured τ_B + τ_F = {f(s['delay_configured_s'], ' ms', 1e3, '.3f')}; "
+        f"command age at the motor: median {f(s['command_age_median_s'], ' ms', 1e3, '.3f')}, "
+        f"p99 {f(s['command_age_p99_s'], ' ms', 1e3, '.3f')}",
+        f"  middleware latency on top of the configured delay: "
+        f"{f(s['latency_extra_s'], ' ms', 1e3, '.3f')}",
+        f"  watchdog expiries {s['watchdog_expiries']}, tripped {s['tripped']}",
+    ]
+    for name in ("feedback", "feedforward"):
+        d = s["nodes"].get(name, {})
+        lines.append(
+            f"  {name} relay: received {d.get('received')}, lost {d.get('lost')}, "
+            f"dropped {d.get('dropped_overflow')}+{d.get('dropped_stale')}, "
+            f"release error median {f(d.get('release_error_median_s'), ' µs', 1e6, '.0f')}, "
+            f"p99 {f(d.get('release_error_p99_s'), ' µs', 1e6, '.0f')}"
+        )
+    lines.append(
+        f"  exit codes: {s['exit_codes']}" + (" (interrupted)" if s["interrupted"] else "")
+    )
+    return "\n".join(lines)

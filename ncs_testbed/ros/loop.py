@@ -1,0 +1,291 @@
+"""The delayed loop as four OS processes: what to start, with which ``--ros-args``, and checks.
+
+Topology (``shared/DESIGN.md``)::
+
+    dc_motor_sim ─ motor/state → [feedback relay, τ_B] → controller/measurement → pi_controller
+        ↑                                                                            │
+    motor/command ← [feedforward relay, τ_F] ← controller/command ←──────────────────┘
+
+Everything a user can get wrong is checked in :meth:`LoopSpec.validate` *before* any process
+starts, with the same core validators the nodes use, so a bad option fails fast with a reason.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from dc_motor_sim.presets import get_motor
+from delay_relay.loss import make_loss_model
+from delay_relay.models import ChannelConfigError, make_delay_model
+from ncs_testbed.ros.environment import claim_domain, ros_environment
+from ncs_testbed.ros.monitor import LoopMonitor
+from ncs_testbed.ros.processes import ProcessGroup
+from pi_controller.law import INTEGRATORS
+
+__all__ = ["LoopSpec", "RelaySpec", "SpecError", "running_loop"]
+
+
+class SpecError(ValueError):
+    """An invalid loop option (refused before any process starts)."""
+
+
+def _param(value: Any) -> str:
+    """A ROS parameter value on the command line, typed as the node declares it."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return ".inf" if value > 0 else "-.inf"
+        return repr(value)  # always has a '.' or an exponent: parsed as a double, not an int
+    if value == "":
+        return "''"  # YAML for the empty string; an empty override does not parse
+    return str(value)
+
+
+@dataclass
+class RelaySpec:
+    """One relay: its delay and loss models (parameters as the delay_relay node names them)."""
+
+    delay_model: str = "constant"
+    delay: float = 0.0
+    delay_low: float = 0.0
+    delay_high: float = 0.0
+    delay_mean: float = 0.0
+    delay_std: float = 0.0
+    delay_min: float = 0.0
+    trace_file: str = ""
+    loss_model: str = "none"
+    loss_p: float = 0.0
+    ge_p_good_to_bad: float = 0.0
+    ge_p_bad_to_good: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    order: str = "fifo"
+    seed: int = 0
+
+    def validate(self, name: str) -> None:
+        """Build the models as the node will; raise SpecError with the relay's name."""
+        try:
+            self.delay_model_object()
+            self.loss_model_object()
+        except (ChannelConfigError, TypeError) as exc:
+            raise SpecError(f"{name} relay: {exc}") from None
+        if self.order not in ("fifo", "reorder", "drop_stale"):
+            raise SpecError(f"{name} relay: order must be fifo, reorder or drop_stale")
+
+    def delay_model_object(self):
+        """The delay model (for validation and for the mean delay)."""
+        kind = self.delay_model
+        args = {
+            "constant": {"delay": self.delay},
+            "uniform": {"low": self.delay_low, "high": self.delay_high},
+            "normal": {"mean": self.delay_mean, "std": self.delay_std, "minimum": self.delay_min},
+            "shifted_exponential": {"minimum": self.delay_min, "mean": self.delay_mean},
+            "trace": {"path": self.trace_file},
+        }
+        if kind not in args:
+            raise ChannelConfigError(f"unknown delay model {kind!r}")
+        return make_delay_model(kind, **args[kind])
+
+    def loss_model_object(self):
+        """The loss model (for validation)."""
+        args = {
+            "none": {},
+            "bernoulli": {"p": self.loss_p},
+            "gilbert_elliott": {
+                "p_good_to_bad": self.ge_p_good_to_bad,
+                "p_bad_to_good": self.ge_p_bad_to_good,
+                "loss_in_good": self.ge_loss_good,
+                "loss_in_bad": self.ge_loss_bad,
+            },
+        }
+        if self.loss_model not in args:
+            raise ChannelConfigError(f"unknown loss model {self.loss_model!r}")
+        return make_loss_model(self.loss_model, **args[self.loss_model])
+
+    def ros_args(self) -> list[str]:
+        """``-p name:=value`` for every field."""
+        out = []
+        for key, value in self.__dict__.items():
+            out += ["-p", f"{key}:={_param(value)}"]
+        return out
+
+
+@dataclass
+class LoopSpec:
+    """Everything that defines one run of the loop."""
+
+    kp: float = 0.3
+    ki: float = 1.0
+    integrator: str = "backward"
+    setpoint: float = 10.0  # the step applied at the start of the run (from 0), rad/s
+    initial_setpoint: float = 0.0
+    motor: str = "ayasun"
+    rate_hz: float = 1000.0
+    command_timeout: float = 0.5
+    omega_trip: float = 1000.0
+    v_max: float = 0.0
+    noise_std: float = 0.0
+    seed: int = 0
+    feedback: RelaySpec = field(default_factory=RelaySpec)
+    feedforward: RelaySpec = field(default_factory=RelaySpec)
+    params_file: str | None = None
+    diagnostics_period: float = 0.5
+
+    def validate(self) -> None:
+        """Refuse anything the nodes would refuse, with a reason (raises SpecError)."""
+        numbers = {
+            "kp": self.kp,
+            "ki": self.ki,
+            "setpoint": self.setpoint,
+            "initial_setpoint": self.initial_setpoint,
+            "rate_hz": self.rate_hz,
+            "command_timeout": self.command_timeout,
+            "omega_trip": self.omega_trip,
+            "v_max": self.v_max,
+            "noise_std": self.noise_std,
+        }
+        for name, value in numbers.items():
+            if not isinstance(value, (int, float)) or isinstance(value, bool):
+                raise SpecError(f"{name} must be a number, got {value!r}")
+            if not math.isfinite(value):
+                raise SpecError(f"{name} must be finite, got {value}")
+        for name in ("kp", "ki", "command_timeout", "omega_trip", "v_max", "noise_std"):
+            if numbers[name] < 0:
+                raise SpecError(f"{name} must be >= 0, got {numbers[name]}")
+        if not 1.0 <= self.rate_hz <= 20000.0:
+            raise SpecError(f"rate_hz must be in [1, 20000] Hz, got {self.rate_hz}")
+        if self.integrator not in INTEGRATORS:
+            raise SpecError(f"integrator must be one of {', '.join(INTEGRATORS)}")
+        try:
+            get_motor(self.motor)
+        except ValueError as exc:
+            raise SpecError(str(exc)) from None
+        self.feedback.validate("feedback")
+        self.feedforward.validate("feedforward")
+        if self.params_file is not None and not Path(self.params_file).is_file():
+            raise SpecError(f"params file not found: {self.params_file}")
+
+    def _common(self) -> list[str]:
+        return ["--params-file", self.params_file] if self.params_file else []
+
+    def nodes(self) -> list[tuple[str, str, list[str]]]:
+        """(name, executable, ros_args) of the four processes, motor first."""
+        p = _param
+        common = self._common()
+        motor = [
+            *common,
+            "-p", f"motor:={self.motor}",
+            "-p", f"rate_hz:={p(float(self.rate_hz))}",
+            "-p", f"command_timeout:={p(float(self.command_timeout))}",
+            "-p", f"omega_trip:={p(float(self.omega_trip))}",
+            "-p", f"v_max:={p(float(self.v_max))}",
+            "-p", f"noise_std:={p(float(self.noise_std))}",
+            "-p", f"seed:={self.seed}",
+            "-p", f"diagnostics_period:={p(float(self.diagnostics_period))}",
+        ]  # fmt: skip
+        controller = [
+            *common,
+            "-p", f"kp:={p(float(self.kp))}",
+            "-p", f"ki:={p(float(self.ki))}",
+            "-p", f"integrator:={self.integrator}",
+            "-p", f"setpoint:={p(float(self.initial_setpoint))}",
+            "-p", f"diagnostics_period:={p(float(self.diagnostics_period))}",
+        ]  # fmt: skip
+        feedback = [
+            "-r", "__node:=feedback", *common, *self.feedback.ros_args(),
+            "-p", "input_topic:=motor/state", "-p", "output_topic:=controller/measurement",
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}",
+        ]  # fmt: skip
+        feedforward = [
+            "-r", "__node:=feedforward", *common, *self.feedforward.ros_args(),
+            "-p", "input_topic:=controller/command", "-p", "output_topic:=motor/command",
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}",
+        ]  # fmt: skip
+        return [
+            ("dc_motor_sim", "dc_motor_sim", motor),
+            ("pi_controller", "pi_controller", controller),
+            ("feedback", "delay_relay", feedback),
+            ("feedforward", "delay_relay", feedforward),
+        ]
+
+    def mean_delay(self) -> float:
+        """τ_B + τ_F as configured (mean of the delay models), s."""
+        return (
+            self.feedback.delay_model_object().mean_delay()
+            + self.feedforward.delay_model_object().mean_delay()
+        )
+
+
+@dataclass
+class RunningLoop:
+    """Handles of a started loop."""
+
+    spec: LoopSpec
+    domain: int
+    env: dict[str, str]
+    group: ProcessGroup
+    monitor: LoopMonitor
+    out_dir: Path
+
+
+@contextlib.contextmanager
+def running_loop(
+    spec: LoopSpec,
+    out_dir: Path,
+    *,
+    domain: int | None = None,
+    prefixes: dict[str, list[str]] | None = None,
+    localhost_only: bool = True,
+) -> Iterator[RunningLoop]:
+    """Start the four node processes in an isolated domain; tear everything down afterwards.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop (validated here first).
+    out_dir : pathlib.Path
+        Run folder: node logs go to ``out_dir/logs``, ROS logs to ``out_dir/ros_log``.
+    domain : int, optional
+        ROS_DOMAIN_ID to claim (default: any free one).
+    prefixes : dict, optional
+        Command prefix per node name (for example ``ip netns exec NS``).
+    localhost_only : bool
+        Localhost discovery (the default); False for runs across network namespaces.
+    """
+    spec.validate()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with claim_domain(domain) as dom:
+        env = ros_environment(dom, out_dir / "ros_log", localhost_only=localhost_only)
+        with ProcessGroup(out_dir / "logs") as group:
+            for name, exe, args in spec.nodes():
+                group.start(name, exe, args, env, prefix=(prefixes or {}).get(name))
+            # The monitor joins the same domain; set the variables for this process's rclpy.
+            with _environ(env):
+                monitor = LoopMonitor()
+            try:
+                yield RunningLoop(spec, dom, env, group, monitor, out_dir)
+            finally:
+                monitor.close()
+
+
+@contextlib.contextmanager
+def _environ(env: dict[str, str]) -> Iterator[None]:
+    """Temporarily apply the DDS-related variables of ``env`` to this process."""
+    keys = [k for k in env if k.startswith(("ROS_", "FASTDDS_", "RMW_"))]
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: env[k] for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

@@ -1,0 +1,159 @@
+"""A passive rclpy node that watches a running loop: speed, commands and every node's diagnostics.
+
+The launcher uses it for the live status line and the end-of-run summary; integration tests use
+it to observe the loop. It runs in its own rclpy Context, so several can coexist in one process
+(one per test). The only thing it publishes is the setpoint step that starts a run.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+__all__ = ["LoopMonitor", "Trace"]
+
+
+@dataclass
+class Trace:
+    """A time series received on one topic: stamps (ns) and values."""
+
+    stamps_ns: list[int] = field(default_factory=list)
+    values: list[float] = field(default_factory=list)
+    received_ns: list[int] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+
+def _stamp_ns(msg: JointState) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def parse_value(text: str) -> object:
+    """A diagnostics value back to a Python number/bool/None where it looks like one."""
+    if text in ("True", "False"):
+        return text == "True"
+    if text in ("None", ""):
+        return None
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
+class LoopMonitor:
+    """Subscribe to the loop's topics in a private context and record what arrives.
+
+    Parameters
+    ----------
+    state_topic, command_topic : str
+        Motor state and motor command topics (absolute or relative to the root namespace).
+    extra_traces : dict, optional
+        More JointState topics to record, name → topic; the recorded field is velocity[0] or,
+        when absent, effort[0].
+    """
+
+    def __init__(
+        self,
+        state_topic: str = "/motor/state",
+        command_topic: str = "/motor/command",
+        extra_traces: dict[str, str] | None = None,
+    ) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("ncs_monitor", context=self.context, enable_rosout=False)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.traces: dict[str, Trace] = {"speed": Trace(), "command": Trace()}
+        self.diagnostics: dict[str, dict[str, object]] = {}
+        self.diagnostics_received_ns: dict[str, int] = {}
+        qos = QoSProfile(depth=1000)
+        self.node.create_subscription(
+            JointState, state_topic, self._recorder("speed", "velocity"), qos
+        )
+        self.node.create_subscription(
+            JointState, command_topic, self._recorder("command", "effort"), qos
+        )
+        for name, topic in (extra_traces or {}).items():
+            self.traces[name] = Trace()
+            self.node.create_subscription(JointState, topic, self._recorder(name, None), qos)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+        self._setpoint_pub = self.node.create_publisher(Float64, "/controller/setpoint", 10)
+
+    def step_setpoint(self, value: float, timeout_s: float = 10.0) -> int:
+        """Publish a setpoint step once the controller subscribes; returns the wall time (ns).
+
+        This is the one thing the monitor publishes: the reference step that starts a run.
+        """
+        if not self.spin_until(lambda: self._setpoint_pub.get_subscription_count() > 0, timeout_s):
+            raise TimeoutError("pi_controller did not subscribe to /controller/setpoint")
+        t = time.time_ns()
+        self._setpoint_pub.publish(Float64(data=float(value)))
+        return t
+
+    def _recorder(self, name: str, field_name: str | None):
+        trace = self.traces[name]
+
+        def record(msg: JointState) -> None:
+            values = getattr(msg, field_name) if field_name else (msg.velocity or msg.effort)
+            trace.stamps_ns.append(_stamp_ns(msg))
+            trace.values.append(float(values[0]) if len(values) else math.nan)
+            trace.received_ns.append(time.time_ns())
+
+        return record
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            self.diagnostics[status.name] = {
+                "level": int.from_bytes(status.level, "little")
+                if isinstance(status.level, bytes)
+                else int(status.level),
+                "message": status.message,
+                **{kv.key: parse_value(kv.value) for kv in status.values},
+            }
+            self.diagnostics_received_ns[status.name] = time.time_ns()
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for ``seconds`` of wall time."""
+        deadline = time.monotonic() + seconds
+        while (left := deadline - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+    def spin_until(self, predicate, timeout_s: float) -> bool:
+        """Process callbacks until ``predicate()`` is true or the wall-time deadline passes."""
+        deadline = time.monotonic() + timeout_s
+        while not predicate():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+        return True
+
+    def fresh_diagnostics(self, name: str, after_ns: int, timeout_s: float) -> dict[str, object]:
+        """The first diagnostics of node ``name`` received after ``after_ns`` (wall ns)."""
+        ok = self.spin_until(
+            lambda: self.diagnostics_received_ns.get(name, 0) > after_ns, timeout_s
+        )
+        if not ok:
+            raise TimeoutError(f"no diagnostics from {name} within {timeout_s} s")
+        return self.diagnostics[name]
+
+    def close(self) -> None:
+        """Destroy the node and shut the private context down."""
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,151 @@
+"""Child processes of a run, started as ``ros2 run`` would, and always torn down.
+
+Each node is an OS process started from the executable that ``ros2 run ncs_testbed <exe>``
+would find (``<prefix>/lib/ncs_testbed/<exe>`` on ``AMENT_PREFIX_PATH``), with standard
+``--ros-args``. Children get ``PR_SET_PDEATHSIG`` so that they die with the launcher even if it
+is killed with SIGKILL, and teardown escalates SIGINT → SIGTERM → SIGKILL with deadlines.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["ChildProcess", "ProcessGroup", "find_executable"]
+
+_PR_SET_PDEATHSIG = 1
+_PACKAGE = "ncs_testbed"
+
+
+def find_executable(name: str) -> Path:
+    """The path ``ros2 run ncs_testbed <name>`` would run, or the console script beside Python.
+
+    Raises
+    ------
+    FileNotFoundError
+        If neither exists (the package is not installed: run scripts/bootstrap.sh).
+    """
+    prefixes = os.environ.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep)
+    for prefix in prefixes:
+        candidate = Path(prefix) / "lib" / _PACKAGE / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return candidate
+    fallback = Path(sys.executable).parent / name
+    if fallback.is_file():
+        return fallback
+    raise FileNotFoundError(
+        f"executable {name!r} of package {_PACKAGE} not found under lib/{_PACKAGE} of "
+        f"{prefixes} nor beside {sys.executable}: install the package (scripts/bootstrap.sh)"
+    )
+
+
+def _die_with_parent() -> None:
+    """In the child, before exec: SIGTERM when the parent dies (Linux prctl)."""
+    try:
+        libc = ctypes.CDLL("libc.so.6", use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:  # not Linux: teardown still covers every normal exit
+        pass
+
+
+@dataclass
+class ChildProcess:
+    """One started node process."""
+
+    name: str
+    argv: list[str]
+    log_path: Path
+    popen: subprocess.Popen = field(repr=False)
+
+    def returncode(self) -> int | None:
+        """Exit code, or None while running."""
+        return self.popen.poll()
+
+    def log_tail(self, lines: int = 20) -> str:
+        """The last lines of its combined stdout/stderr log."""
+        try:
+            text = self.log_path.read_text(errors="replace")
+        except OSError:
+            return ""
+        return "\n".join(text.splitlines()[-lines:])
+
+
+class ProcessGroup:
+    """Start node processes and guarantee they are all gone afterwards (a context manager)."""
+
+    def __init__(self, log_dir: Path) -> None:
+        self.log_dir = log_dir
+        self.children: list[ChildProcess] = []
+
+    def __enter__(self) -> ProcessGroup:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()
+
+    def start(
+        self,
+        name: str,
+        executable: str,
+        ros_args: list[str],
+        env: dict[str, str],
+        *,
+        prefix: list[str] | None = None,
+    ) -> ChildProcess:
+        """Start ``executable --ros-args <ros_args>``; output goes to ``<log_dir>/<name>.log``.
+
+        ``prefix`` is prepended to the command line (for example ``ip netns exec NS``).
+        """
+        path = find_executable(executable)
+        argv = [*(prefix or []), str(path), "--ros-args", *ros_args]
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        log_path = self.log_dir / f"{name}.log"
+        env = dict(env)
+        env["PATH"] = f"{Path(sys.executable).parent}{os.pathsep}{env.get('PATH', '')}"
+        with open(log_path, "wb") as log:
+            popen = subprocess.Popen(
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                env=env,
+                preexec_fn=_die_with_parent,  # safe: runs before rclpy starts threads
+                start_new_session=True,
+            )
+        child = ChildProcess(name, argv, log_path, popen)
+        self.children.append(child)
+        return child
+
+    def failed(self) -> ChildProcess | None:
+        """The first child that has exited, if any (a node should run until told to stop)."""
+        return next((c for c in self.children if c.returncode() is not None), None)
+
+    def kill(self, name: str) -> None:
+        """SIGKILL one child (fault injection in tests)."""
+        for c in self.children:
+            if c.name == name and c.returncode() is None:
+                c.popen.kill()
+                c.popen.wait(timeout=10)
+
+    def shutdown(self, grace_s: float = 5.0) -> dict[str, int]:
+        """Stop every child: SIGINT, then SIGTERM, then SIGKILL; returns the exit codes."""
+        for sig, wait_s in ((signal.SIGINT, grace_s), (signal.SIGTERM, 2.0), (signal.SIGKILL, 5.0)):
+            alive = [c for c in self.children if c.returncode() is None]
+            if not alive:
+                break
+            for c in alive:
+                # The whole session: a node may have started helpers of its own.
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(c.popen.pid, sig)
+            deadline = time.monotonic() + wait_s
+            for c in alive:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    c.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        return {c.name: c.popen.returncode for c in self.children}
