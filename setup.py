@@ -19,6 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         # The layout `ros2 run ncs_testbed <exe>` searches: pip ignores setup.cfg's
         # install_scripts, so the executables are shipped as data files as well.
         (f"lib/{PACKAGE}", glob("bin/*")),

@@ -20,7 +20,9 @@ trips: voltage 0, held, until ``reset_trip`` is set true.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 from collections import deque
 
 import numpy as np
@@ -33,10 +35,11 @@ from rcl_interfaces.msg import (
     ParameterType,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from dc_motor_sim.load import LoadSchedule
@@ -44,6 +47,13 @@ from dc_motor_sim.model import DCMotorParams, MotorParameterError
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from dc_motor_sim.watchdog import CommandWatchdog
+
+# What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
+_STARTUP_ERRORS = (
+    MotorParameterError,
+    InvalidParameterValueException,
+    InvalidParameterTypeException,
+)
 
 __all__ = ["DCMotorNode", "main"]
 
@@ -334,8 +344,13 @@ class DCMotorNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run ncs_testbed dc_motor_sim``."""
-    rclpy.init(args=args)
+    """Entry point of ``ros2 run ncs_testbed dc_motor_sim``; returns the exit code."""
+    # SIGINT/SIGTERM only set a flag: rclpy's own handler would invalidate the context while a
+    # callback may still be publishing, and the node would exit with an error instead of 0.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
         node = DCMotorNode()
@@ -343,11 +358,9 @@ def main(args: list[str] | None = None) -> int:
         # spin() does not return on shutdown, so it is driven by spin_once.
         executor = EventsExecutor()
         executor.add_node(node)
-        while node.context.ok():
+        while not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except MotorParameterError as exc:
+    except _STARTUP_ERRORS as exc:
         # A bad start-up parameter: one clear line and exit code 2, never a traceback.
         print(f"dc_motor_sim: error: {exc}", file=sys.stderr)
         return 2

@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import importlib
+import signal
 import sys
 import threading
 import time
@@ -38,21 +39,32 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 
 from delay_relay.channel import ORDER_POLICIES, Channel
 from delay_relay.loss import LOSS_KINDS, make_loss_model
 from delay_relay.models import DELAY_KINDS, ChannelConfigError, make_delay_model
+
+# What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
+_STARTUP_ERRORS = (
+    ChannelConfigError,
+    InvalidParameterValueException,
+    InvalidParameterTypeException,
+)
 
 __all__ = ["DelayRelayNode", "main"]
 
 _PR_SET_TIMERSLACK = 29
 _DISCOVERY_PERIOD_S = 0.1
 _IDLE_WAIT_S = 0.05
+# History depth of the relay's endpoints: a burst of this many messages is absorbed without
+# the middleware overwriting any before the relay has taken them.
+_DEPTH = 1000
 
 # Parameter name → (default, description, range or None).
 _PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
@@ -177,6 +189,7 @@ class DelayRelayNode(Node):
         )
         self._sub = None
         self._pub = None
+        self._pub_key: tuple[str, str] | None = None
         self._type_name = ""
         self._discovery_timer = None
         self._connect()
@@ -262,11 +275,12 @@ class DelayRelayNode(Node):
         """Create the raw subscription and the publisher now, or once the type is discovered."""
         type_name = self.get_parameter("message_type").value
         if type_name:
-            self._create_endpoints(type_name, QoSProfile(depth=100))
+            self._create_endpoints(type_name, QoSProfile(depth=_DEPTH))
         else:
             self._discovery_timer = self.create_timer(_DISCOVERY_PERIOD_S, self._discover)
 
     def _disconnect(self) -> None:
+        """Drop the subscription (and stop discovering); the publisher is kept for reuse."""
         if self._discovery_timer is not None:
             self._discovery_timer.cancel()
             self.destroy_timer(self._discovery_timer)
@@ -274,10 +288,6 @@ class DelayRelayNode(Node):
         if self._sub is not None:
             self.destroy_subscription(self._sub)
             self._sub = None
-        with self._lock:
-            if self._pub is not None:
-                self.destroy_publisher(self._pub)
-                self._pub = None
 
     def _discover(self) -> None:
         """Take the type and QoS of the first publisher of the input topic."""
@@ -291,7 +301,7 @@ class DelayRelayNode(Node):
         # Copy what a subscriber must match (reliability, durability); the discovered profile's
         # other fields (history UNKNOWN, depth 0) cannot be used to create an endpoint.
         qos = QoSProfile(
-            depth=100,
+            depth=_DEPTH,
             reliability=info.qos_profile.reliability,
             durability=info.qos_profile.durability,
         )
@@ -301,11 +311,20 @@ class DelayRelayNode(Node):
         self._create_endpoints(info.topic_type, qos)
 
     def _create_endpoints(self, type_name: str, qos: QoSProfile) -> None:
+        """Subscribe raw to the input; publish on the output, reusing the publisher if it fits.
+
+        Keeping a publisher whose type and topic have not changed means that receivers already
+        matched to it keep receiving when only the input is switched (no rediscovery gap).
+        """
         msg_class = _message_class(type_name)
         p = self._values()
-        pub = self.create_publisher(msg_class, p["output_topic"], qos)
-        with self._lock:
-            self._pub = pub
+        key = (type_name, self.resolve_topic_name(p["output_topic"]))
+        if self._pub is None or self._pub_key != key:
+            pub = self.create_publisher(msg_class, p["output_topic"], qos)
+            with self._lock:
+                old, self._pub, self._pub_key = self._pub, pub, key
+            if old is not None:
+                self.destroy_publisher(old)
         self._sub = self.create_subscription(
             msg_class, p["input_topic"], self._on_message, qos, raw=True
         )
@@ -374,7 +393,9 @@ class _WakeLead:
         self.ns = sorted(self._samples)[len(self._samples) // 2]
 
 
-def spin_releasing(node: DelayRelayNode, executor: rclpy.executors.Executor) -> None:
+def spin_releasing(
+    node: DelayRelayNode, executor: rclpy.executors.Executor, stop: threading.Event
+) -> None:
     """Spin until shutdown, waking at each message's due time to release it.
 
     One thread does everything: a release thread would have to win the GIL from the executor
@@ -382,8 +403,7 @@ def spin_releasing(node: DelayRelayNode, executor: rclpy.executors.Executor) -> 
     """
     _set_thread_timer_slack(1)
     lead = _WakeLead()
-    context = node.context
-    while context.ok():
+    while not stop.is_set():
         due = node.next_due_ns()
         now = time.time_ns()
         if due is None:
@@ -402,17 +422,19 @@ def spin_releasing(node: DelayRelayNode, executor: rclpy.executors.Executor) -> 
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run ncs_testbed delay_relay``."""
-    rclpy.init(args=args)
+    """Entry point of ``ros2 run ncs_testbed delay_relay``; returns the exit code."""
+    # SIGINT/SIGTERM only set a flag, so that shutdown never races a publish (see the motor).
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
         node = DelayRelayNode(release_timer=False)
         executor = EventsExecutor()
         executor.add_node(node)
-        spin_releasing(node, executor)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ChannelConfigError as exc:
+        spin_releasing(node, executor, stop)
+    except _STARTUP_ERRORS as exc:
         print(f"delay_relay: error: {exc}", file=sys.stderr)
         return 2
     finally:

@@ -19,7 +19,9 @@ dropped; no command is ever published from it.
 from __future__ import annotations
 
 import math
+import signal
 import sys
+import threading
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -28,14 +30,22 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from pi_controller.law import INTEGRATORS, ControllerConfigError, PILaw, is_valid_sample
+
+# What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
+_STARTUP_ERRORS = (
+    ControllerConfigError,
+    InvalidParameterValueException,
+    InvalidParameterTypeException,
+)
 
 __all__ = ["PIControllerNode", "main"]
 
@@ -98,6 +108,9 @@ class PIControllerNode(Node):
                 ranges=FloatingPointRange(from_value=0.01, to_value=3600.0, step=0.0),
             ),
         )
+        startup = self._validate_parameters([])
+        if not startup.successful:
+            raise ControllerConfigError(startup.reason)
         p = self._params()
         self._law = PILaw(
             p["kp"], p["ki"], integrator=p["integrator"], u_min=p["u_min"], u_max=p["u_max"]
@@ -107,6 +120,7 @@ class PIControllerNode(Node):
         self._latest: tuple[int, float] | None = None  # (stamp ns, speed) for period mode
         self._computed = 0
         self._invalid = 0
+        self._invalid_setpoints = 0
         self._stale = 0
         self._last_command = math.nan
 
@@ -194,7 +208,7 @@ class PIControllerNode(Node):
     def _on_setpoint(self, msg: Float64) -> None:
         """Step the reference; a non-finite value is counted and ignored."""
         if not math.isfinite(msg.data):
-            self._invalid += 1
+            self._invalid_setpoints += 1
             return
         self._setpoint = float(msg.data)
 
@@ -252,6 +266,7 @@ class PIControllerNode(Node):
         values = {
             "commands": self._computed,
             "invalid_measurements": self._invalid,
+            "invalid_setpoints": self._invalid_setpoints,
             "stale_measurements": self._stale,
             "kp": self._law.kp,
             "ki": self._law.ki,
@@ -268,8 +283,13 @@ class PIControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Entry point of ``ros2 run ncs_testbed pi_controller``."""
-    rclpy.init(args=args)
+    """Entry point of ``ros2 run ncs_testbed pi_controller``; returns the exit code."""
+    # SIGINT/SIGTERM only set a flag: rclpy's own handler would invalidate the context while a
+    # callback may still be publishing, and the node would exit with an error instead of 0.
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
     node = None
     try:
         node = PIControllerNode()
@@ -277,11 +297,9 @@ def main(args: list[str] | None = None) -> int:
         # spin() does not return on shutdown, so it is driven by spin_once.
         executor = EventsExecutor()
         executor.add_node(node)
-        while node.context.ok():
+        while not stop.is_set():
             executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except ControllerConfigError as exc:
+    except _STARTUP_ERRORS as exc:
         # A bad start-up parameter: one clear line and exit code 2, never a traceback.
         print(f"pi_controller: error: {exc}", file=sys.stderr)
         return 2

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import signal
 import sys
+import threading
 import time
 from datetime import datetime
 from pathlib import Path
@@ -16,6 +18,8 @@ from ncs_testbed.ros.loop import LoopSpec, RelaySpec, SpecError, running_loop
 from ncs_testbed.ros.summary import status_line, summarize
 
 __all__ = ["parse_model", "register", "run"]
+
+_STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 # Short keys of --*-delay / --*-loss → RelaySpec fields, per model kind.
 _DELAY_KEYS = {
@@ -74,7 +78,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g = p.add_argument_group("controller and motor")
     g.add_argument("--kp", type=float, default=0.3, help="proportional gain (default 0.3)")
-    g.add_argument("--ki", type=float, default=1.0, help="integral gain, 1/s (default 1.0)")
+    g.add_argument("--ki", type=float, default=1.0, help="integral gain, V/rad (1.0)")
     g.add_argument("--integrator", default="backward", help="forward, backward or tustin")
     g.add_argument("--setpoint", type=float, default=10.0, help="speed step, rad/s (10)")
     g.add_argument("--motor", default="ayasun", help="ayasun or lab-1 ... lab-12")
@@ -157,36 +161,49 @@ def run(args: argparse.Namespace) -> int:
     spec = spec_from_args(args)  # SpecError (a ValueError) → exit 2 before anything starts
     out = Path(args.out or f"runs/run-{datetime.now():%Y%m%d-%H%M%S}")
     show = not args.no_status and sys.stderr.isatty()
+    # Ctrl-C or SIGTERM ends the run early but cleanly: teardown and a summary, exit 130.
+    stop = threading.Event()
+    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in _STOP_SIGNALS}
+    try:
+        return _run(spec, args, out, show, stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _run(
+    spec: LoopSpec, args: argparse.Namespace, out: Path, show: bool, stop: threading.Event
+) -> int:
     with running_loop(spec, out) as loop:
+        pids = {c.name: c.popen.pid for c in loop.group.children}
+        (out / "processes.json").write_text(json.dumps(pids, indent=2))
         mon = loop.monitor
         started = mon.spin_until(
-            lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None,
+            lambda: (
+                len(mon.traces["command"]) > 0 or loop.group.failed() is not None or stop.is_set()
+            ),
             args.startup_timeout,
         )
         failed = loop.group.failed()
+        if stop.is_set():
+            print("ncs-testbed run: interrupted during start-up", file=sys.stderr)
+            return 130
         if failed is not None or not started or not mon.traces["command"]:
             return _abort(loop, failed, f"the loop did not start within {args.startup_timeout} s")
         start_ns = mon.step_setpoint(spec.setpoint)
         deadline = time.monotonic() + args.duration
-        interrupted = False
-        try:
-            while (left := deadline - time.monotonic()) > 0:
-                mon.spin_for(min(left, 0.2))
-                if (failed := loop.group.failed()) is not None:
-                    return _abort(loop, failed, "a node exited during the run")
-                if not mon.context.ok():
-                    interrupted = True
-                    break
-                if show:
-                    line = status_line(mon, spec, (time.time_ns() - start_ns) * 1e-9)
-                    print(f"\r{line}", end="", file=sys.stderr, flush=True)
-        except KeyboardInterrupt:
-            interrupted = True
+        while (left := deadline - time.monotonic()) > 0 and not stop.is_set():
+            mon.spin_for(min(left, 0.2))
+            if (failed := loop.group.failed()) is not None:
+                return _abort(loop, failed, "a node exited during the run")
+            if show:
+                line = status_line(mon, spec, (time.time_ns() - start_ns) * 1e-9)
+                print(f"\r{line}", end="", file=sys.stderr, flush=True)
+        interrupted = stop.is_set()
         if show:
             print(file=sys.stderr)
         # One more round of diagnostics, so the counters cover the whole run.
-        if mon.context.ok():
-            mon.spin_for(2 * spec.diagnostics_period + 0.1)
+        mon.spin_for(2 * spec.diagnostics_period + 0.1)
         summary = summarize(mon, spec, start_ns, args.duration)
     codes = loop.group.shutdown()
     summary["exit_codes"] = codes

@@ -156,9 +156,16 @@ class LoopSpec:
                 raise SpecError(f"{name} must be a number, got {value!r}")
             if not math.isfinite(value):
                 raise SpecError(f"{name} must be finite, got {value}")
-        for name in ("kp", "ki", "command_timeout", "omega_trip", "v_max", "noise_std"):
-            if numbers[name] < 0:
-                raise SpecError(f"{name} must be >= 0, got {numbers[name]}")
+        # The nodes' parameter ranges (their ParameterDescriptors), checked here first.
+        ranges = {
+            "kp": 1000.0, "ki": 1000.0, "command_timeout": 3600.0, "omega_trip": 1e9,
+            "v_max": 1e6, "noise_std": 1e6,
+        }  # fmt: skip
+        for name, high in ranges.items():
+            if not 0.0 <= numbers[name] <= high:
+                raise SpecError(f"{name} must be in [0, {high:g}], got {numbers[name]}")
+        if not (isinstance(self.seed, int) and 0 <= self.seed < 2**30):
+            raise SpecError(f"seed must be an integer in [0, 2^30), got {self.seed!r}")
         if not 1.0 <= self.rate_hz <= 20000.0:
             raise SpecError(f"rate_hz must be in [1, 20000] Hz, got {self.rate_hz}")
         if self.integrator not in INTEGRATORS:
@@ -173,6 +180,7 @@ class LoopSpec:
             raise SpecError(f"params file not found: {self.params_file}")
 
     def _common(self) -> list[str]:
+        # Last on the command line, so that the file's values win over the launcher's options.
         return ["--params-file", self.params_file] if self.params_file else []
 
     def nodes(self) -> list[tuple[str, str, list[str]]]:
@@ -180,7 +188,6 @@ class LoopSpec:
         p = _param
         common = self._common()
         motor = [
-            *common,
             "-p", f"motor:={self.motor}",
             "-p", f"rate_hz:={p(float(self.rate_hz))}",
             "-p", f"command_timeout:={p(float(self.command_timeout))}",
@@ -189,24 +196,25 @@ class LoopSpec:
             "-p", f"noise_std:={p(float(self.noise_std))}",
             "-p", f"seed:={self.seed}",
             "-p", f"diagnostics_period:={p(float(self.diagnostics_period))}",
+            *common,
         ]  # fmt: skip
         controller = [
-            *common,
             "-p", f"kp:={p(float(self.kp))}",
             "-p", f"ki:={p(float(self.ki))}",
             "-p", f"integrator:={self.integrator}",
             "-p", f"setpoint:={p(float(self.initial_setpoint))}",
             "-p", f"diagnostics_period:={p(float(self.diagnostics_period))}",
+            *common,
         ]  # fmt: skip
         feedback = [
-            "-r", "__node:=feedback", *common, *self.feedback.ros_args(),
+            "-r", "__node:=feedback", *self.feedback.ros_args(),
             "-p", "input_topic:=motor/state", "-p", "output_topic:=controller/measurement",
-            "-p", f"statistics_period:={p(float(self.diagnostics_period))}",
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *common,
         ]  # fmt: skip
         feedforward = [
-            "-r", "__node:=feedforward", *common, *self.feedforward.ros_args(),
+            "-r", "__node:=feedforward", *self.feedforward.ros_args(),
             "-p", "input_topic:=controller/command", "-p", "output_topic:=motor/command",
-            "-p", f"statistics_period:={p(float(self.diagnostics_period))}",
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *common,
         ]  # fmt: skip
         return [
             ("dc_motor_sim", "dc_motor_sim", motor),

@@ -14,9 +14,10 @@ from dataclasses import dataclass, field
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -74,9 +75,12 @@ class LoopMonitor:
         extra_traces: dict[str, str] | None = None,
     ) -> None:
         self.context = Context()
-        rclpy.init(context=self.context)
+        # No rclpy signal handlers: the owner (launcher or test) decides what a signal means.
+        rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
         self.node = Node("ncs_monitor", context=self.context, enable_rosout=False)
-        self.executor = SingleThreadedExecutor(context=self.context)
+        # EventsExecutor: the default executor loses messages here at the loop's 2-3 kHz of
+        # traffic on a loaded 2-core machine.
+        self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.traces: dict[str, Trace] = {"speed": Trace(), "command": Trace()}
         self.diagnostics: dict[str, dict[str, object]] = {}

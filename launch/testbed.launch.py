@@ -1,0 +1,144 @@
+"""The delayed loop of ``ncs-testbed run`` as a ROS 2 launch file (four processes).
+
+    ros2 launch ncs_testbed testbed.launch.py kp:=0.3 ki:=1.0 delay_feedback:=0.02
+
+Topology (all names relative, so ``__ns`` and remappings apply)::
+
+    dc_motor_sim -- motor/state --> feedback (tau_B) --> controller/measurement --> pi_controller
+         ^                                                                              |
+    motor/command <-- feedforward (tau_F) <-- controller/command <----------------------+
+
+The node names, topics and parameter values are those that ``ncs-testbed run`` passes with its
+default options (``ncs_testbed/ros/loop.py``, ``LoopSpec.nodes()``). One difference: the
+launcher starts the controller with ``setpoint`` 0 and publishes the step (``--setpoint``,
+default 10 rad/s) on ``controller/setpoint`` once the loop runs; here the ``setpoint`` argument
+is the controller's reference from its start. For a step like the launcher's, launch with
+``setpoint:=0.0`` and publish the step yourself::
+
+    ros2 topic pub --once /controller/setpoint std_msgs/msg/Float64 "{data: 10.0}"
+"""
+
+# `launch.launch_description` rather than `from launch import ...`: ruff would take the bare
+# `launch` for this project's launch/ folder (first party) and sort it apart.
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.launch_description import LaunchDescription
+from launch.substitutions import LaunchConfiguration
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+
+PACKAGE = "ncs_testbed"
+
+# Launch arguments: name -> (default, description). Defaults are those of `ncs-testbed run`.
+ARGUMENTS = {
+    "kp": ("0.3", "proportional gain, V per rad/s"),
+    "ki": ("1.0", "integral gain, V per rad"),
+    "setpoint": ("10.0", "speed reference from the start, rad/s (the launcher steps to it)"),
+    "delay_feedback": ("0.0", "constant delay tau_B of the feedback relay, s"),
+    "delay_feedforward": ("0.0", "constant delay tau_F of the feedforward relay, s"),
+    "params_file": ("", "ROS 2 parameters YAML given to every node (empty: none)"),
+}
+
+# What the launcher passes besides the arguments above (LoopSpec and RelaySpec defaults).
+DIAGNOSTICS_PERIOD = 0.5
+MOTOR = {
+    "motor": "ayasun",
+    "rate_hz": 1000.0,
+    "command_timeout": 0.5,
+    "omega_trip": 1000.0,  # the node's own default is 0 (off); the launcher arms the trip
+    "v_max": 0.0,
+    "noise_std": 0.0,
+    "seed": 0,
+    "diagnostics_period": DIAGNOSTICS_PERIOD,
+}
+CONTROLLER = {"integrator": "backward", "diagnostics_period": DIAGNOSTICS_PERIOD}
+# Every channel parameter of a relay except `delay` and `seed`, which differ per relay.
+CHANNEL = {
+    "delay_model": "constant",
+    "delay_low": 0.0,
+    "delay_high": 0.0,
+    "delay_mean": 0.0,
+    "delay_std": 0.0,
+    "delay_min": 0.0,
+    "trace_file": "",
+    "loss_model": "none",
+    "loss_p": 0.0,
+    "ge_p_good_to_bad": 0.0,
+    "ge_p_bad_to_good": 1.0,
+    "ge_loss_good": 0.0,
+    "ge_loss_bad": 1.0,
+    "order": "fifo",
+    "statistics_period": DIAGNOSTICS_PERIOD,
+}
+
+
+def _double(name: str) -> ParameterValue:
+    """A launch argument as a DOUBLE parameter (`kp:=1` becomes 1.0, not an INTEGER)."""
+    return ParameterValue(LaunchConfiguration(name), value_type=float)
+
+
+def _relay(name: str, input_topic: str, output_topic: str, delay: str, seed: int, common: list):
+    return Node(
+        package=PACKAGE,
+        executable="delay_relay",
+        name=name,
+        output="screen",
+        parameters=[
+            {
+                **CHANNEL,
+                "delay": _double(delay),
+                "seed": seed,
+                "input_topic": input_topic,
+                "output_topic": output_topic,
+            },
+            *common,
+        ],
+    )
+
+
+def _nodes(context):
+    # The params file comes last, as in the launcher (--params-file after the -p values): the
+    # later source wins, so the file's values take precedence over the launch arguments
+    # (keys: the node names, or /**).
+    params_file = LaunchConfiguration("params_file").perform(context)
+    common = [params_file] if params_file else []
+    return [
+        Node(
+            package=PACKAGE,
+            executable="dc_motor_sim",
+            name="dc_motor_sim",
+            output="screen",
+            parameters=[MOTOR, *common],
+        ),
+        Node(
+            package=PACKAGE,
+            executable="pi_controller",
+            name="pi_controller",
+            output="screen",
+            parameters=[
+                {
+                    **CONTROLLER,
+                    "kp": _double("kp"),
+                    "ki": _double("ki"),
+                    "setpoint": _double("setpoint"),
+                },
+                *common,
+            ],
+        ),
+        # Relay seeds 0 and 1: the launcher's `--seed S` gives 2S and 2S + 1.
+        _relay("feedback", "motor/state", "controller/measurement", "delay_feedback", 0, common),
+        _relay(
+            "feedforward", "controller/command", "motor/command", "delay_feedforward", 1, common
+        ),
+    ]
+
+
+def generate_launch_description():
+    return LaunchDescription(
+        [
+            *(
+                DeclareLaunchArgument(name, default_value=default, description=text)
+                for name, (default, text) in ARGUMENTS.items()
+            ),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -1,0 +1,120 @@
+"""``ncs-testbed run`` as a user runs it: a subprocess, its exit code, its summary, no orphans."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.integration
+
+EXE = str(Path(sys.executable).parent / "ncs-testbed")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    # A zombie still answers kill(0); it is gone for our purposes once it is not running.
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().split()[2]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+def test_run_prints_summary(tmp_path):
+    out = tmp_path / "run"
+    done = subprocess.run(
+        [EXE, "run", "--kp", "0.3", "--ki", "1.0", "--delay-feedforward", "0.02",
+         "--duration", "3", "--json", "--out", str(out)],
+        capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    s = json.loads(done.stdout)
+    # 3 s at 1 kHz; timer gaps on a loaded machine lose a few percent at most.
+    assert s["samples"] > 2700
+    assert s["response"]["final"] == pytest.approx(10.0, abs=0.1)
+    assert s["delay_configured_s"] == 0.02
+    assert s["command_age_median_s"] > 0.02  # the middleware adds, never subtracts
+    assert s["exit_codes"] == {n: 0 for n in ("dc_motor_sim", "pi_controller", "feedback",
+                                              "feedforward")}  # fmt: skip
+    assert (out / "summary.json").is_file()
+    assert (out / "logs" / "dc_motor_sim.log").is_file()
+    pids = json.loads((out / "processes.json").read_text())
+    assert not any(_alive(pid) for pid in pids.values())
+
+
+@pytest.mark.parametrize(
+    ("option", "message"),
+    [
+        (["--delay-feedforward", "-0.1"], "delay"),
+        (["--feedforward-loss", "bernoulli:p=1.5"], "p"),
+        (["--kp", "nan"], "kp must be finite"),
+        (["--feedback-delay", "uniform:low=0.03,high=0.01"], "low"),
+        (["--feedback-delay", "warp:speed=9"], "unknown model"),
+        (["--motor", "lab-13"], "lab-13"),
+    ],
+)
+def test_bad_options_are_refused_before_anything_starts(tmp_path, option, message):
+    out = tmp_path / "never"
+    start = time.monotonic()
+    done = subprocess.run(
+        [EXE, "run", *option, "--out", str(out)], capture_output=True, text=True, timeout=60,
+        check=False,
+    )  # fmt: skip
+    assert done.returncode == 2
+    assert message in done.stderr
+    assert "Traceback" not in done.stderr
+    assert not out.exists()  # no process was started, no run folder made
+    assert time.monotonic() - start < 30
+
+
+def test_sigint_tears_everything_down(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [EXE, "run", "--duration", "60", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "processes.json").exists():
+            assert proc.poll() is None, proc.communicate()
+            assert time.monotonic() < deadline
+            time.sleep(0.1)
+        pids = json.loads((out / "processes.json").read_text())
+        assert all(_alive(pid) for pid in pids.values())
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stdout + stderr  # the summary, or the start-up message
+    assert not any(_alive(pid) for pid in pids.values())
+
+
+def test_sigkill_of_launcher_leaves_no_orphans(tmp_path):
+    # PR_SET_PDEATHSIG: the children get SIGTERM when the launcher dies, even by SIGKILL.
+    out = tmp_path / "run"
+    proc = subprocess.Popen([EXE, "run", "--duration", "60", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.monotonic() + 60
+    while not (out / "processes.json").exists():
+        assert proc.poll() is None
+        assert time.monotonic() < deadline
+        time.sleep(0.1)
+    pids = json.loads((out / "processes.json").read_text())
+    proc.kill()
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while any(_alive(pid) for pid in pids.values()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not any(_alive(pid) for pid in pids.values())
