@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -25,7 +26,9 @@ from ncs_testbed.ros.monitor import parse_value
 from ncs_testbed.ros.processes import ProcessGroup
 
 
-def measure(relay_args: list[str], rate: float, seconds: float, workdir: Path) -> dict:
+def measure(
+    relay_args: list[str], rate: float, seconds: float, workdir: Path, prefix: list[str]
+) -> dict:
     """Start one relay, feed it at ``rate`` Hz, return its last diagnostics."""
     with claim_domain() as domain:
         env = ros_environment(domain, workdir / "ros_log")
@@ -34,7 +37,7 @@ def measure(relay_args: list[str], rate: float, seconds: float, workdir: Path) -
                 "-r", "__node:=relay", "-p", "input_topic:=bench_in",
                 "-p", "output_topic:=bench_out", "-p", "statistics_period:=0.5",
                 "-p", "message_type:=sensor_msgs/msg/JointState", *relay_args,
-            ], env)  # fmt: skip
+            ], env, prefix=prefix)  # fmt: skip
             os.environ.update({k: v for k, v in env.items() if k.startswith(("ROS_", "FASTDDS"))})
             ctx = Context()
             rclpy.init(context=ctx)
@@ -87,14 +90,21 @@ def main() -> None:
         "(window: last 4096 releases); target median <= 50 us, p99 <= 500 us"
     )
     with tempfile.TemporaryDirectory() as tmp:
-        for name, relay_args in cases.items():
-            d = measure(relay_args, args.rate, args.seconds, Path(tmp) / name.replace(" ", "_"))
+        runs = [(name, a, []) for name, a in cases.items()]
+        if os.geteuid() == 0 and shutil.which("chrt"):
+            runs += [
+                (f"{name}, SCHED_FIFO 10", a, ["chrt", "-f", "10"]) for name, a in cases.items()
+            ]
+        for name, relay_args, prefix in runs:
+            d = measure(
+                relay_args, args.rate, args.seconds, Path(tmp) / name.replace(" ", "_"), prefix
+            )
             med, p99, mx = (
                 d.get(k)
                 for k in ("release_error_median_s", "release_error_p99_s", "release_error_max_s")
             )
             if not isinstance(med, float):
-                print(f"{name:<28} no data (relay diagnostics: {d})")
+                print(f"{name:<40} no data (relay diagnostics: {d})")
                 continue
             verdict = "met" if med <= 50e-6 and p99 <= 500e-6 else "MISSED"
             print(

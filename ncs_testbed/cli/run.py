@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
+import shutil
 import signal
 import sys
 import threading
@@ -106,6 +108,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         )
         g.add_argument(f"--{path}-order", default="fifo", help="fifo, reorder or drop_stale")
     g.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
+    g.add_argument(
+        "--realtime-priority",
+        type=int,
+        default=None,
+        help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
+    )
     g = p.add_argument_group("run")
     g.add_argument("--duration", type=float, default=5.0, help="run time, s (5)")
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
@@ -130,6 +138,13 @@ def _relay(args: argparse.Namespace, path: str, constant: float | None) -> Relay
     return RelaySpec(**fields)
 
 
+def _default_priority(requested: int | None) -> int:
+    """10 for root with chrt available (timing is markedly better, see LoopSpec), else 0."""
+    if requested is not None:
+        return requested
+    return 10 if os.geteuid() == 0 and shutil.which("chrt") else 0
+
+
 def spec_from_args(args: argparse.Namespace) -> LoopSpec:
     """The LoopSpec the options describe, validated (raises SpecError)."""
     if not (math.isfinite(args.duration) and args.duration > 0):
@@ -151,6 +166,7 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         feedback=_relay(args, "feedback", args.delay_feedback),
         feedforward=_relay(args, "feedforward", args.delay_feedforward),
         params_file=args.params_file,
+        realtime_priority=_default_priority(args.realtime_priority),
     )
     spec.validate()
     return spec
@@ -210,6 +226,7 @@ def _run(
     summary["interrupted"] = interrupted
     summary["domain"] = loop.domain
     summary["out"] = str(out)
+    summary["realtime_priority"] = spec.realtime_priority
     (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
     if args.json:
         emit_json(summary)

@@ -66,6 +66,9 @@ class LoopMonitor:
     extra_traces : dict, optional
         More JointState topics to record, name → topic; the recorded field is velocity[0] or,
         when absent, effort[0].
+    record : bool
+        Subscribe to the state and command topics (default). Without, the monitor sees only the
+        diagnostics and adds no load to the loop's 1 kHz topics (for timing measurements).
     """
 
     def __init__(
@@ -73,6 +76,8 @@ class LoopMonitor:
         state_topic: str = "/motor/state",
         command_topic: str = "/motor/command",
         extra_traces: dict[str, str] | None = None,
+        *,
+        record: bool = True,
     ) -> None:
         self.context = Context()
         # No rclpy signal handlers: the owner (launcher or test) decides what a signal means.
@@ -86,12 +91,9 @@ class LoopMonitor:
         self.diagnostics: dict[str, dict[str, object]] = {}
         self.diagnostics_received_ns: dict[str, int] = {}
         qos = QoSProfile(depth=1000)
-        self.node.create_subscription(
-            JointState, state_topic, self._recorder("speed", "velocity"), qos
-        )
-        self.node.create_subscription(
-            JointState, command_topic, self._recorder("command", "effort"), qos
-        )
+        topics = {"speed": (state_topic, "velocity"), "command": (command_topic, "effort")}
+        for name, (topic, field_name) in topics.items() if record else ():
+            self.node.create_subscription(JointState, topic, self._recorder(name, field_name), qos)
         for name, topic in (extra_traces or {}).items():
             self.traces[name] = Trace()
             self.node.create_subscription(JointState, topic, self._recorder(name, None), qos)

@@ -2,11 +2,19 @@
 
 from __future__ import annotations
 
+import os
+import shutil
+
 import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
 from ncs_testbed.ros.monitor import LoopMonitor
+
+# The launcher's default: every node under SCHED_FIFO 10 where that is permitted (root, chrt),
+# which is what CI here has. Timing tests use it so that they measure the loop, not the
+# scheduler's treatment of the other processes on the machine.
+REALTIME = 10 if os.geteuid() == 0 and shutil.which("chrt") else 0
 
 # Discovery and process start-up on this 2-core machine take 1–3 s; 30 s is a generous bound
 # that still turns a hang into a failure.

@@ -13,7 +13,7 @@ from dc_motor_sim.simulator import MotorSimulator
 from ncs_testbed.ros.loop import LoopSpec, RelaySpec
 from pi_controller.law import PILaw
 
-from .helpers import set_parameters, wait_for_loop
+from .helpers import REALTIME, set_parameters, wait_for_loop
 
 pytestmark = pytest.mark.integration
 
@@ -46,7 +46,7 @@ def test_step_response_matches_model(loop_factory):
     # Zero configured delay: the loop's only delay is the middleware's, measured from the
     # stamps at the motor (median command age). The recorded speed is compared with the same
     # loop simulated exactly with that latency.
-    loop = loop_factory(LoopSpec(setpoint=10.0))
+    loop = loop_factory(LoopSpec(setpoint=10.0, realtime_priority=REALTIME))
     mon = loop.monitor
     wait_for_loop(mon, loop.group)
     mon.step_setpoint(10.0)
@@ -78,10 +78,14 @@ def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
     # τ_F = 0, then 20 ms set at runtime through the standard SetParameters service. The motor
     # measures the command age; the relay must add 20 ms to it, ± 0.5 ms (issue 3). The
     # absolute age also carries the middleware's latency of four DDS hops, which is measured
-    # here at τ_F = 0 and reported rather than hidden.
-    loop = loop_factory(LoopSpec(setpoint=10.0, initial_setpoint=10.0))
+    # here at τ_F = 0 and reported rather than hidden. The monitor records no 1 kHz topic, so
+    # that it adds no load to what it measures.
+    spec = LoopSpec(setpoint=10.0, initial_setpoint=10.0, realtime_priority=REALTIME)
+    loop = loop_factory(spec, record=False)
     mon = loop.monitor
-    wait_for_loop(mon, loop.group)
+    assert mon.spin_until(
+        lambda: (mon.diagnostics.get("/dc_motor_sim", {}).get("commands") or 0) > 0, 30.0
+    ), "no command reached the motor"
     # The motor's age statistics cover the last 4096 commands (4.1 s at 1 kHz).
     mon.spin_for(4.5)
     base = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)["command_age_median_s"]
@@ -90,8 +94,8 @@ def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
     mon.spin_for(4.5)
     after = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)["command_age_median_s"]
     assert after - base == pytest.approx(0.020, abs=0.0005), (base, after)
-    # Latency floor of this machine: 4 hops at ~0.23 ms each (benchmarks/bench_relay_release.py
-    # and DESIGN.md); 3 ms bounds it with margin and fails if the relay double-counts.
+    # Latency floor of this machine: four hops at 0.13-0.23 ms each (README, "Timing in wall
+    # mode"); 3 ms bounds it with margin and fails if the relay double-counts.
     assert 0.0 < base < 0.003
     relay = mon.fresh_diagnostics("/feedforward", time.time_ns(), 5.0)
     assert relay["delay_p50_s"] == pytest.approx(0.020, abs=1e-9)  # exact in the channel
