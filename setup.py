@@ -41,6 +41,8 @@ setup(
             "dc_motor_sim = dc_motor_sim.node:main",
             "pi_controller = pi_controller.node:main",
             "delay_relay = delay_relay.node:main",
+            "recorder = ncs_testbed.recording.node:main",
+            "replay = ncs_testbed.recording.replay:main",
         ]
     },
 )

@@ -12,18 +12,15 @@ import argparse
 import os
 import shutil
 import tempfile
-import time
 from pathlib import Path
 
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.context import Context
-from rclpy.experimental import EventsExecutor
 from sensor_msgs.msg import JointState
 
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.monitor import parse_value
 from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.ros.session import ros_session
 
 
 def measure(
@@ -38,30 +35,22 @@ def measure(
                 "-p", "output_topic:=bench_out", "-p", "statistics_period:=0.5",
                 "-p", "message_type:=sensor_msgs/msg/JointState", *relay_args,
             ], env, prefix=prefix)  # fmt: skip
-            os.environ.update({k: v for k, v in env.items() if k.startswith(("ROS_", "FASTDDS"))})
-            ctx = Context()
-            rclpy.init(context=ctx)
-            node = rclpy.create_node("bench_feeder", context=ctx)
-            ex = EventsExecutor(context=ctx)
-            ex.add_node(node)
-            pub = node.create_publisher(JointState, "bench_in", 100)
-            last: dict = {}
+            with ros_session(env, "bench_feeder") as session:
+                node = session.node
+                pub = node.create_publisher(JointState, "bench_in", 100)
+                last: dict = {}
 
-            def on_diag(msg: DiagnosticArray) -> None:
-                for s in msg.status:
-                    if s.name == "/relay":
-                        last.clear()
-                        last.update({kv.key: parse_value(kv.value) for kv in s.values})
+                def on_diag(msg: DiagnosticArray) -> None:
+                    for s in msg.status:
+                        if s.name == "/relay":
+                            last.clear()
+                            last.update({kv.key: parse_value(kv.value) for kv in s.values})
 
-            node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
-            node.create_subscription(JointState, "bench_out", lambda m: None, 100)
-            msg = JointState(name=["motor"], velocity=[0.0], effort=[0.0])
-            node.create_timer(1.0 / rate, lambda: pub.publish(msg))
-            deadline = time.monotonic() + seconds
-            while time.monotonic() < deadline:
-                ex.spin_once(timeout_sec=0.05)
-            node.destroy_node()
-            rclpy.try_shutdown(context=ctx)
+                node.create_subscription(DiagnosticArray, "/diagnostics", on_diag, 10)
+                node.create_subscription(JointState, "bench_out", lambda m: None, 100)
+                msg = JointState(name=["motor"], velocity=[0.0], effort=[0.0])
+                node.create_timer(1.0 / rate, lambda: pub.publish(msg))
+                session.spin_for(seconds)
     return last
 
 

@@ -7,11 +7,11 @@ import sys
 from collections.abc import Sequence
 
 from ncs_testbed import __version__
-from ncs_testbed.cli import approximations, margin, run, table
+from ncs_testbed.cli import approximations, inspect_cmd, margin, replay_cmd, run, table
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = (margin, table, approximations, run)
+_SUBCOMMANDS = (margin, table, approximations, run, replay_cmd, inspect_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -118,6 +118,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--duration", type=float, default=5.0, help="run time, s (5)")
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
     g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
+    g.add_argument("--record", default=None, metavar="PATH", help="record the run to MCAP")
     g.add_argument("--startup-timeout", type=float, default=30.0, help="s to wait for the loop")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.add_argument("--no-status", action="store_true", help="no live status line")
@@ -167,6 +168,7 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         feedforward=_relay(args, "feedforward", args.delay_feedforward),
         params_file=args.params_file,
         realtime_priority=_default_priority(args.realtime_priority),
+        record=str(Path(args.record).resolve()) if args.record else None,
     )
     spec.validate()
     return spec
@@ -206,6 +208,9 @@ def _run(
             return 130
         if failed is not None or not started or not mon.traces["command"]:
             return _abort(loop, failed, f"the loop did not start within {args.startup_timeout} s")
+        if spec.record and not _recorder_ready(mon, args.startup_timeout, stop):
+            print("ncs-testbed run: warning: the recorder has not subscribed to every topic",
+                  file=sys.stderr)  # fmt: skip
         start_ns = mon.step_setpoint(spec.setpoint)
         deadline = time.monotonic() + args.duration
         while (left := deadline - time.monotonic()) > 0 and not stop.is_set():
@@ -227,12 +232,24 @@ def _run(
     summary["domain"] = loop.domain
     summary["out"] = str(out)
     summary["realtime_priority"] = spec.realtime_priority
+    summary["recording"] = spec.record
     (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
     if args.json:
         emit_json(summary)
     else:
         print(_as_text(summary))
     return 130 if interrupted else 0
+
+
+def _recorder_ready(mon, timeout_s: float, stop: threading.Event) -> bool:
+    """Wait until the recorder records every loop topic (/clock exists only in lockstep)."""
+
+    def ready() -> bool:
+        d = mon.diagnostics.get("/recorder", {})
+        pending = {t for t in str(d.get("pending") or "").split(",") if t}
+        return stop.is_set() or ("messages" in d and pending <= {"/clock"})
+
+    return mon.spin_until(ready, timeout_s) and not stop.is_set()
 
 
 def _abort(loop, failed, reason: str) -> int:

@@ -13,8 +13,8 @@ starts, with the same core validators the nodes use, so a bad option fails fast 
 from __future__ import annotations
 
 import contextlib
+import json
 import math
-import os
 import shutil
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -27,6 +27,7 @@ from delay_relay.models import ChannelConfigError, make_delay_model
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.ros.session import dds_environ
 from pi_controller.law import INTEGRATORS
 
 __all__ = ["LoopSpec", "RelaySpec", "SpecError", "running_loop"]
@@ -140,6 +141,8 @@ class LoopSpec:
     diagnostics_period: float = 0.5
     # SCHED_FIFO priority of every node process (0: normal scheduling), see realtime_prefix().
     realtime_priority: int = 0
+    # MCAP file to record the run to (a fifth process, the recorder), or None.
+    record: str | None = None
 
     def validate(self) -> None:
         """Refuse anything the nodes would refuse, with a reason (raises SpecError)."""
@@ -190,8 +193,11 @@ class LoopSpec:
         # Last on the command line, so that the file's values win over the launcher's options.
         return ["--params-file", self.params_file] if self.params_file else []
 
-    def nodes(self) -> list[tuple[str, str, list[str]]]:
-        """(name, executable, ros_args) of the four processes, motor first."""
+    def nodes(self, metadata_file: Path | None = None) -> list[tuple[str, str, list[str]]]:
+        """(name, executable, ros_args) of the processes: recorder (if any), then motor first.
+
+        ``metadata_file`` is the JSON the recorder writes as its ``ncs_testbed.run`` record.
+        """
         p = _param
         common = self._common()
         motor = [
@@ -223,7 +229,18 @@ class LoopSpec:
             "-p", "input_topic:=controller/command", "-p", "output_topic:=motor/command",
             "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *common,
         ]  # fmt: skip
+        recorder = []
+        if self.record:
+            args = [
+                "-p", f"output:={self.record}",
+                "-p", f"statistics_period:={p(float(self.diagnostics_period))}",
+            ]  # fmt: skip
+            if metadata_file is not None:
+                args += ["-p", f"metadata_file:={metadata_file}"]
+            # First, so that it is subscribing by the time the loop's topics appear.
+            recorder = [("recorder", "recorder", args)]
         return [
+            *recorder,
             ("dc_motor_sim", "dc_motor_sim", motor),
             ("pi_controller", "pi_controller", controller),
             ("feedback", "delay_relay", feedback),
@@ -294,32 +311,22 @@ def running_loop(
     """
     spec.validate()
     out_dir.mkdir(parents=True, exist_ok=True)
+    metadata_file = None
+    if spec.record:
+        from ncs_testbed.run_metadata import run_metadata  # the theory, only when recording
+
+        metadata_file = out_dir / "run_metadata.json"
+        metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))
     with claim_domain(domain) as dom:
         env = ros_environment(dom, out_dir / "ros_log", localhost_only=localhost_only)
         with ProcessGroup(out_dir / "logs") as group:
             rt = spec.realtime_prefix()
-            for name, exe, args in spec.nodes():
+            for name, exe, args in spec.nodes(metadata_file):
                 group.start(name, exe, args, env, prefix=[*(prefixes or {}).get(name, []), *rt])
             # The monitor joins the same domain; set the variables for this process's rclpy.
-            with _environ(env):
+            with dds_environ(env):
                 monitor = LoopMonitor(record=record)
             try:
                 yield RunningLoop(spec, dom, env, group, monitor, out_dir)
             finally:
                 monitor.close()
-
-
-@contextlib.contextmanager
-def _environ(env: dict[str, str]) -> Iterator[None]:
-    """Temporarily apply the DDS-related variables of ``env`` to this process."""
-    keys = [k for k in env if k.startswith(("ROS_", "FASTDDS_", "RMW_"))]
-    saved = {k: os.environ.get(k) for k in keys}
-    os.environ.update({k: env[k] for k in keys})
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v

@@ -211,15 +211,11 @@ def _deliveries(tmp_path, relay: RelaySpec, n: int) -> list[int]:
     Only the relay runs (its own process, its own domain), fed and drained by a bare node on
     the EventsExecutor, so that nothing but the loss model can lose a message.
     """
-    import os
-
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.experimental import EventsExecutor
     from sensor_msgs.msg import JointState
 
     from ncs_testbed.ros.environment import claim_domain, ros_environment
     from ncs_testbed.ros.processes import ProcessGroup
+    from ncs_testbed.ros.session import ros_session
 
     with claim_domain() as domain:
         env = ros_environment(domain, tmp_path / "ros_log")
@@ -229,14 +225,8 @@ def _deliveries(tmp_path, relay: RelaySpec, n: int) -> list[int]:
                 "-p", "input_topic:=numbered", "-p", "output_topic:=delivered",
                 "-p", "message_type:=sensor_msgs/msg/JointState",
             ], env)  # fmt: skip
-            saved = dict(os.environ)
-            os.environ.update({k: v for k, v in env.items() if k.startswith(("ROS_", "FASTDDS"))})
-            ctx = Context()
-            try:
-                rclpy.init(context=ctx)
-                node = rclpy.create_node("feeder", context=ctx)
-                ex = EventsExecutor(context=ctx)
-                ex.add_node(node)
+            with ros_session(env, "feeder") as session:
+                node, ex = session.node, session.executor
                 got: list[int] = []
                 sub = node.create_subscription(
                     JointState, "delivered", lambda m: got.append(int(m.position[0])), 1000
@@ -252,14 +242,7 @@ def _deliveries(tmp_path, relay: RelaySpec, n: int) -> list[int]:
                     pub.publish(JointState(name=["motor"], position=[float(i)]))
                     while (wait := start + (i + 1) * 1e-3 - time.monotonic()) > 0:
                         ex.spin_once(timeout_sec=wait)
-                end = time.monotonic() + 2.0
-                while time.monotonic() < end:
-                    ex.spin_once(timeout_sec=0.05)
-                node.destroy_node()
-            finally:
-                rclpy.try_shutdown(context=ctx)
-                os.environ.clear()
-                os.environ.update(saved)
+                session.spin_for(2.0)
             assert group.failed() is None
     return got
 

@@ -1,0 +1,95 @@
+"""``ncs-testbed replay``: republish a recording with its timing, or check a controller with it."""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from ncs_testbed.cli._common import emit_json
+from ncs_testbed.recording.check import check_controller
+from ncs_testbed.recording.replay import Replayer
+from ncs_testbed.recording.schema import RecordingError
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``replay`` subparser."""
+    p = sub.add_parser(
+        "replay",
+        help="republish an MCAP recording paced by its log_time (like ros2 bag play)",
+        description="Replay a recording into the current ROS domain, or check a controller.",
+    )
+    p.add_argument("file", type=Path, help="MCAP file")
+    p.add_argument("--rate", type=float, default=1.0, help="speed factor (1.0)")
+    p.add_argument("--topics", nargs="+", default=None, help="topics to replay (default: all)")
+    p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
+    p.add_argument("--clock", action="store_true", help="publish /clock from the log times")
+    p.add_argument(
+        "--delay",
+        type=float,
+        default=1.0,
+        help="s to wait before playing, so that subscribers can match (1.0; ros2 bag play's "
+        "--delay)",
+    )
+    p.add_argument(
+        "--check-controller",
+        action="store_true",
+        help="feed the recorded measurements to a live pi_controller (isolated domain) and "
+        "report the largest difference between its commands and the recorded ones",
+    )
+    p.add_argument("--json", action="store_true", help="print the result as JSON")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replay or check; returns the exit code."""
+    if not args.file.is_file():
+        raise RecordingError(f"no such file: {args.file}")
+    if args.check_controller:
+        with tempfile.TemporaryDirectory() as tmp:
+            result = check_controller(args.file, Path(tmp), rate=args.rate).to_dict()
+        if args.json:
+            emit_json(result)
+        else:
+            print(
+                f"controller check: {result['matched']} of {result['recorded']} recorded commands "
+                f"matched; largest difference {result['max_abs_difference']:.3g} V "
+                f"({result['max_rel_difference']:.3g} of the largest command); away from "
+                f"setpoint steps {result['max_abs_difference_outside_steps']:.3g} V"
+            )
+        return 0 if result["matched"] > 0 else 1
+    stop = threading.Event()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = rclpy.create_node("replay")
+    try:
+        replayer = Replayer(node, args.file, rate=args.rate, topics=args.topics, clock=args.clock)
+        executor = EventsExecutor()
+        executor.add_node(node)
+        end = time.monotonic() + max(0.0, args.delay)
+        while time.monotonic() < end and not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        stats = replayer.play(executor, stop, loop=args.loop).summary()
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    if args.json:
+        emit_json(stats)
+    else:
+        med = stats.get("schedule_error_median_s")
+        print(
+            f"replayed {stats['published']} messages ({stats['loops']} pass(es))"
+            + (f"; schedule error median {med * 1e6:.0f} µs" if med is not None else "")
+        )
+    return 130 if stop.is_set() else 0

@@ -1,0 +1,46 @@
+"""Recording the loop to MCAP files that ``ros2 bag`` (Jazzy) and Foxglove open, and reading them.
+
+:mod:`~ncs_testbed.recording.schema` (message definitions, header stamps),
+:mod:`~ncs_testbed.recording.qos` (rosbag2's ``offered_qos_profiles`` YAML),
+:mod:`~ncs_testbed.recording.writer` (:class:`BagWriter`),
+:mod:`~ncs_testbed.recording.reader` (:func:`load`, :func:`messages`, :func:`read_report`,
+tolerant of files cut by a crash) and :mod:`~ncs_testbed.recording.inspect`. None of them
+imports rclpy; the ROS nodes of the package live in ``node`` and ``replay``.
+"""
+
+from ncs_testbed.recording.inspect import inspect_recording
+from ncs_testbed.recording.qos import offered_qos_profiles_yaml, parse_offered_qos_profiles
+from ncs_testbed.recording.reader import (
+    ReadReport,
+    Recording,
+    TopicData,
+    load,
+    messages,
+    read_report,
+)
+from ncs_testbed.recording.schema import (
+    RecordingError,
+    first_field_is_header,
+    header_stamp_ns,
+    message_definition,
+    type_hash,
+)
+from ncs_testbed.recording.writer import BagWriter
+
+__all__ = [
+    "BagWriter",
+    "ReadReport",
+    "Recording",
+    "RecordingError",
+    "TopicData",
+    "first_field_is_header",
+    "header_stamp_ns",
+    "inspect_recording",
+    "load",
+    "message_definition",
+    "messages",
+    "offered_qos_profiles_yaml",
+    "parse_offered_qos_profiles",
+    "read_report",
+    "type_hash",
+]

@@ -1,0 +1,149 @@
+"""Regression check of the controller: replay recorded measurements into a live one.
+
+The recorded ``/controller/measurement`` and ``/controller/setpoint`` are replayed with their
+timing into a fresh ``pi_controller`` process (gains and integrator from the recording's
+``ncs_testbed.run`` metadata, in an isolated domain), and each command it computes is matched,
+by the stamp of the measurement it came from, with the command recorded in the run. The law is
+deterministic, so a controller that still computes what it computed then gives differences at
+rounding level; any change of the law shows up as the largest difference.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from rclpy.qos import QoSProfile
+from sensor_msgs.msg import JointState
+
+from ncs_testbed.recording.replay import Replayer
+from ncs_testbed.recording.schema import RecordingError
+from ncs_testbed.ros.environment import claim_domain, ros_environment
+from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.ros.session import ros_session
+
+__all__ = ["ControllerCheck", "check_controller"]
+
+_TOPICS = ("/controller/measurement", "/controller/setpoint")
+
+
+@dataclass(frozen=True)
+class ControllerCheck:
+    """Outcome of a controller regression check.
+
+    Attributes
+    ----------
+    recorded : int
+        Commands in the recording.
+    matched : int
+        Live commands matched by stamp with a recorded one.
+    max_abs_difference : float
+        Largest |u_live − u_recorded| over the matched commands, V.
+    max_rel_difference : float
+        The same relative to max |u_recorded|.
+    max_abs_difference_outside_steps : float
+        Largest difference over the commands more than two samples away from a setpoint
+        change, V (see :func:`_near_setpoint_changes`).
+    """
+
+    recorded: int
+    matched: int
+    max_abs_difference: float
+    max_rel_difference: float
+    max_abs_difference_outside_steps: float
+
+    def to_dict(self) -> dict[str, float | int]:
+        """JSON-ready form."""
+        return self.__dict__.copy()
+
+
+def _stamp(msg) -> int:
+    return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+
+
+def _controller_params(path: Path) -> list[str]:
+    """``-p`` arguments for the gains and integrator recorded in the run metadata."""
+    with open(path, "rb") as f:
+        for record in make_reader(f).iter_metadata():
+            if record.name == "ncs_testbed.run":
+                controller = json.loads(record.metadata["controller"])
+                return [
+                    "-p", f"kp:={float(controller['kp'])!r}",
+                    "-p", f"ki:={float(controller['ki'])!r}",
+                    "-p", f"integrator:={controller['integrator']}",
+                ]  # fmt: skip
+    raise RecordingError(f"{path} has no ncs_testbed.run metadata: the gains are unknown")
+
+
+def check_controller(path: Path, workdir: Path, *, rate: float = 1.0) -> ControllerCheck:
+    """Replay measurements into a live controller and compare its commands with the recording.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        Recording made with ``ncs-testbed run --record``.
+    workdir : pathlib.Path
+        Folder for the controller's logs.
+    rate : float
+        Replay speed factor.
+    """
+    recorded = {
+        _stamp(m.ros_msg): float(m.ros_msg.effort[0])
+        for m in read_ros2_messages(str(path), topics=["/controller/command"])
+        if m.ros_msg.effort
+    }
+    if not recorded:
+        raise RecordingError(f"{path} holds no /controller/command to compare with")
+    params = _controller_params(path)
+    live: dict[int, float] = {}
+    with claim_domain() as domain:
+        env = ros_environment(domain, workdir / "ros_log")
+        with ProcessGroup(workdir / "logs") as group:
+            group.start("pi_controller", "pi_controller", params, env)
+            with ros_session(env, "controller_check") as session:
+                node, ex = session.node, session.executor
+                node.create_subscription(
+                    JointState,
+                    "/controller/command",
+                    lambda m: live.__setitem__(_stamp(m), float(m.effort[0])),
+                    QoSProfile(depth=1000),
+                )
+                replayer = Replayer(node, path, rate=rate, topics=list(_TOPICS))
+                end = time.monotonic() + 30.0
+                while any(p.get_subscription_count() == 0 for p in replayer.publishers.values()):
+                    if time.monotonic() > end or group.failed() is not None:
+                        raise RecordingError(
+                            "the live controller did not subscribe:\n"
+                            + group.children[0].log_tail()
+                        )
+                    ex.spin_once(timeout_sec=0.05)
+                replayer.play(ex, threading.Event())
+                session.spin_for(2.0)
+    stamps = sorted(recorded)
+    near_step = _near_setpoint_changes(path, stamps)
+    diffs = {s: abs(live[s] - u) for s, u in recorded.items() if s in live}
+    diff = max(diffs.values(), default=math.nan)
+    outside = max((d for s, d in diffs.items() if s not in near_step), default=math.nan)
+    scale = max((abs(u) for u in recorded.values()), default=0.0) or 1.0
+    return ControllerCheck(len(recorded), len(diffs), diff, diff / scale, outside)
+
+
+def _near_setpoint_changes(path: Path, stamps: list[int], around: int = 2) -> set[int]:
+    """Stamps of the commands within ``around`` samples of each recorded setpoint change.
+
+    Whether a setpoint message reached the controller just before or just after a given
+    measurement is decided by the middleware, in the run and again in the replay; those few
+    commands may legitimately differ by Kp·Δr.
+    """
+    out: set[int] = set()
+    for m in read_ros2_messages(str(path), topics=["/controller/setpoint"]):
+        k = bisect.bisect_left(stamps, m.log_time_ns)
+        out.update(stamps[max(0, k - around) : k + around + 1])
+    return out

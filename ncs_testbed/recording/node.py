@@ -1,0 +1,243 @@
+"""``recorder`` node: record the loop's topics, raw, to an MCAP file that ros2 bag opens.
+
+Every configured topic is discovered from the graph (type and offered QoS of its publishers),
+subscribed raw (the serialized CDR bytes are written as they arrived, never re-encoded), and
+written by :class:`ncs_testbed.recording.writer.BagWriter`: log_time is the receive time in the
+node's clock (sim time under ``use_sim_time``), publish_time the message's header stamp where
+its type starts with a ``std_msgs/Header``.
+
+SIGINT and SIGTERM finish the file (summary and the ``rosbag2`` metadata record). A SIGKILL
+leaves it readable up to its last complete chunk (see :mod:`ncs_testbed.recording.reader`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import json
+import signal
+import sys
+import threading
+from pathlib import Path
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+
+from ncs_testbed.recording.qos import offered_qos_profiles_yaml
+from ncs_testbed.recording.schema import (
+    RecordingError,
+    first_field_is_header,
+    header_stamp_ns,
+    type_hash,
+)
+from ncs_testbed.recording.writer import BagWriter
+
+__all__ = ["DEFAULT_TOPICS", "RecorderNode", "main", "qos_fields"]
+
+DEFAULT_TOPICS = (
+    "/motor/state",
+    "/motor/command",
+    "/controller/measurement",
+    "/controller/command",
+    "/controller/setpoint",
+    "/diagnostics",
+    "/clock",
+    "/parameter_events",
+    "/rosout",
+)
+_DISCOVERY_PERIOD_S = 0.2
+_DEPTH = 1000
+
+
+def qos_fields(qos) -> dict[str, object]:
+    """An rclpy QoSProfile as the plain mapping :func:`offered_qos_profiles_yaml` takes."""
+    return {
+        "history": int(qos.history),
+        "depth": int(qos.depth),
+        "reliability": int(qos.reliability),
+        "durability": int(qos.durability),
+        "deadline_ns": int(qos.deadline.nanoseconds),
+        "lifespan_ns": int(qos.lifespan.nanoseconds),
+        "liveliness": int(qos.liveliness),
+        "liveliness_lease_duration_ns": int(qos.liveliness_lease_duration.nanoseconds),
+        "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
+    }
+
+
+def _message_class(type_name: str):
+    pkg, _, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RecorderNode(Node):
+    """Record topics raw into one MCAP file.
+
+    Parameters
+    ----------
+    node_name : str
+        ROS node name.
+    **kwargs
+        Passed to :class:`rclpy.node.Node`.
+    """
+
+    def __init__(self, node_name: str = "recorder", **kwargs) -> None:
+        super().__init__(node_name, **kwargs)
+        d = ParameterDescriptor
+        self.declare_parameter(
+            "output", "run.mcap", d(description="MCAP file to write", read_only=True)
+        )
+        self.declare_parameter(
+            "topics", list(DEFAULT_TOPICS), d(description="topics to record", read_only=True)
+        )
+        self.declare_parameter(
+            "metadata_file",
+            "",
+            d(
+                description="JSON object written as the ncs_testbed.run metadata record",
+                read_only=True,
+            ),
+        )
+        self.declare_parameter(
+            "chunk_size", 262144, d(description="MCAP chunk size, bytes", read_only=True)
+        )
+        self.declare_parameter(
+            "statistics_period",
+            1.0,
+            d(
+                description="diagnostics period, s",
+                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
+            ),
+        )
+        out = Path(str(self.get_parameter("output").value))
+        out.parent.mkdir(parents=True, exist_ok=True)
+        self._writer = BagWriter(out, chunk_size=int(self.get_parameter("chunk_size").value))
+        meta_path = str(self.get_parameter("metadata_file").value)
+        if meta_path:
+            meta = json.loads(Path(meta_path).read_text())
+            self._writer.add_metadata(
+                "ncs_testbed.run",
+                {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()},
+            )
+        self._lock = threading.Lock()
+        self._pending = [self.resolve_topic_name(t) for t in self.get_parameter("topics").value]
+        self._subs: dict[str, object] = {}
+        self._received = 0
+        self._discovery = self.create_timer(_DISCOVERY_PERIOD_S, self._discover)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
+        self.create_timer(
+            float(self.get_parameter("statistics_period").value), self._publish_statistics
+        )
+        # Close the open chunk every second even when nothing arrives, so that at most about
+        # one second of data is at risk if the process is killed.
+        self.create_timer(1.0, self._flush)
+        self._discover()
+
+    def _discover(self) -> None:
+        """Subscribe to every pending topic that now has a publisher."""
+        for topic in list(self._pending):
+            infos = [
+                i
+                for i in self.get_publishers_info_by_topic(topic)
+                if (i.node_name, i.node_namespace) != (self.get_name(), self.get_namespace())
+            ]
+            if not infos:
+                continue
+            type_name = infos[0].topic_type
+            try:
+                msg_class = _message_class(type_name)
+                channel = self._writer.add_channel(
+                    topic,
+                    type_name,
+                    offered_qos_profiles=offered_qos_profiles_yaml(
+                        [qos_fields(i.qos_profile) for i in infos]
+                    ),
+                    type_hash=type_hash(type_name),
+                )
+            except (RecordingError, ImportError, AttributeError, ValueError) as exc:
+                self.get_logger().error(f"cannot record {topic} ({type_name}): {exc}")
+                self._pending.remove(topic)
+                continue
+            # Match the most demanding publisher: reliable if any offers it, and transient
+            # local if they all do (what a late joiner can still receive).
+            reliable = any(int(i.qos_profile.reliability) == 1 for i in infos)
+            transient = all(int(i.qos_profile.durability) == 1 for i in infos)
+            qos = QoSProfile(depth=_DEPTH)
+            qos.reliability = 1 if reliable else 2
+            qos.durability = 1 if transient else 2
+            stamped = first_field_is_header(type_name)
+            self._subs[topic] = self.create_subscription(
+                msg_class, topic, self._writer_callback(channel, stamped), qos, raw=True
+            )
+            self._pending.remove(topic)
+            self.get_logger().info(f"recording {topic} ({type_name})")
+
+    def _writer_callback(self, channel: int, stamped: bool):
+        clock = self.get_clock()
+
+        def write(data: bytes) -> None:
+            now = clock.now().nanoseconds
+            stamp = header_stamp_ns(data) if stamped else None
+            if stamp is None or stamp < 0:  # no header, or a pre-epoch stamp the format refuses
+                stamp = now
+            with self._lock:
+                self._writer.write(channel, data, now, stamp)
+                self._received += 1
+
+        return write
+
+    @property
+    def subscribed(self) -> list[str]:
+        """Topics being recorded."""
+        return sorted(self._subs)
+
+    def _publish_statistics(self) -> None:
+        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name())
+        status.message = "recording"
+        values = {
+            "messages": self._received,
+            "topics": ",".join(self.subscribed),
+            "pending": ",".join(self._pending),
+            "bytes": self._writer.bytes_written,
+        }
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        arr = DiagnosticArray()
+        arr.header.stamp = self.get_clock().now().to_msg()
+        arr.status = [status]
+        self._diag_pub.publish(arr)
+
+    def _flush(self) -> None:
+        with self._lock:
+            self._writer.flush()
+
+    def finish(self) -> None:
+        """Write the summary and the rosbag2 metadata; idempotent."""
+        with self._lock:
+            self._writer.finish()
+
+
+def main(args: list[str] | None = None) -> int:
+    """Entry point of ``ros2 run ncs_testbed recorder``; returns the exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = None
+    try:
+        node = RecorderNode()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.1)
+    except (RecordingError, OSError, json.JSONDecodeError) as exc:
+        print(f"recorder: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.finish()
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

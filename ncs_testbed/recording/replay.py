@@ -1,0 +1,219 @@
+"""``replay`` node: republish a recording paced by its log_time, as ``ros2 bag play`` does.
+
+The serialized bytes of each recorded message are published unchanged on its topic, at
+``t0 + (log_time − first log_time)/rate`` in wall time. With ``clock`` the node also publishes
+``/clock`` (rosgraph_msgs/Clock) carrying each message's log_time just before the message, like
+``ros2 bag play --clock``, so that nodes with ``use_sim_time`` follow the recording's time.
+
+The pacing loop is the relay's: wake a little early, spin the rest, with the timer slack at
+1 ns; the schedule error of every message is measured and reported.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import importlib
+import signal
+import statistics
+import sys
+import threading
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import rclpy
+from mcap.exceptions import McapError
+from mcap.reader import make_reader
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.signals import SignalHandlerOptions
+from rosgraph_msgs.msg import Clock
+
+from ncs_testbed.recording.schema import RecordingError
+
+__all__ = ["DEFAULT_EXCLUDED", "ReplayStats", "Replayer", "main"]
+
+# Topics that belong to the recording session itself rather than to the loop.
+DEFAULT_EXCLUDED = ("/rosout", "/parameter_events", "/clock")
+_LEAD_NS = 60_000  # wake this early and spin the rest (the kernel oversleeps ~50 µs here)
+
+
+@dataclass
+class ReplayStats:
+    """What a replay did: counts and the schedule error of each publication (ns)."""
+
+    published: int = 0
+    loops: int = 0
+    errors_ns: list[int] = field(default_factory=list)
+
+    def summary(self) -> dict[str, float | int | None]:
+        """Counts and the median/p99/max schedule error in s."""
+        e = sorted(self.errors_ns)
+        if not e:
+            return {"published": self.published, "loops": self.loops}
+        return {
+            "published": self.published,
+            "loops": self.loops,
+            "schedule_error_median_s": statistics.median(e) * 1e-9,
+            "schedule_error_p99_s": e[min(len(e) - 1, int(0.99 * len(e)))] * 1e-9,
+            "schedule_error_max_s": e[-1] * 1e-9,
+        }
+
+
+def _message_class(type_name: str):
+    try:
+        pkg, _, name = type_name.split("/")
+        return getattr(importlib.import_module(f"{pkg}.msg"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise RecordingError(f"message type {type_name!r} is not installed") from None
+
+
+def _channels(path: Path) -> dict[str, str]:
+    """Topic → type name, from the summary, or by a full read if the file has none (cut off)."""
+    try:
+        with open(path, "rb") as f:
+            summary = make_reader(f).get_summary()
+    except (McapError, OSError, EOFError):
+        summary = None
+    if summary is not None and summary.channels:
+        return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
+    return {topic: type_name for topic, type_name, _, _ in _records(path, None)}
+
+
+def _records(path: Path, topics: Sequence[str] | None) -> Iterator[tuple[str, str, int, bytes]]:
+    """(topic, type name, log_time ns, data) in log-time order (MCAP's ordered iteration)."""
+    try:
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            for schema, channel, message in reader.iter_messages(
+                topics=list(topics) if topics else None, log_time_order=True
+            ):
+                if schema is None or channel.message_encoding != "cdr":
+                    raise RecordingError(f"{channel.topic}: not a ROS 2 (CDR) channel")
+                yield channel.topic, schema.name, message.log_time, message.data
+    except (McapError, OSError, EOFError) as exc:
+        raise RecordingError(f"cannot read {path}: {exc}") from None
+
+
+class Replayer:
+    """Publish a recording's messages on ``node`` with their original timing.
+
+    Parameters
+    ----------
+    node : rclpy.node.Node
+        The node that owns the publishers.
+    path : pathlib.Path
+        MCAP file.
+    rate : float
+        Speed factor (2 = twice as fast), > 0.
+    topics : sequence of str, optional
+        Topics to replay (default: all but :data:`DEFAULT_EXCLUDED`).
+    clock : bool
+        Also publish /clock from the log times.
+    """
+
+    def __init__(
+        self,
+        node: Node,
+        path: Path,
+        *,
+        rate: float = 1.0,
+        topics: Sequence[str] | None = None,
+        clock: bool = False,
+    ) -> None:
+        if not (rate > 0 and rate < float("inf")):
+            raise RecordingError(f"rate must be a positive number, got {rate}")
+        self.node, self.path, self.rate, self.clock = node, Path(path), float(rate), clock
+        self.topics = list(topics) if topics else None
+        self._pubs: dict[str, object] = {}
+        self._clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
+        self.stats = ReplayStats()
+        # Create every publisher first, so that subscribers can match before the first message.
+        for topic, type_name in _channels(self.path).items():
+            if (self.topics is None and topic not in DEFAULT_EXCLUDED) or (
+                self.topics is not None and topic in self.topics
+            ):
+                self._pubs[topic] = node.create_publisher(
+                    _message_class(type_name), topic, QoSProfile(depth=1000)
+                )
+
+    def _selected(self) -> Iterator[tuple[str, str, int, bytes]]:
+        for record in _records(self.path, self.topics):
+            if self.topics is None and record[0] in DEFAULT_EXCLUDED:
+                continue
+            yield record
+
+    @property
+    def publishers(self) -> dict[str, object]:
+        """Topic → publisher."""
+        return dict(self._pubs)
+
+    def play(self, executor, stop: threading.Event, *, loop: bool = False) -> ReplayStats:
+        """Publish everything once (or until ``stop`` with ``loop``); returns the statistics."""
+        _slack()
+        while not stop.is_set():
+            start_wall = time.monotonic_ns()
+            first = None
+            for topic, _, log_ns, data in self._selected():
+                if topic not in self._pubs:
+                    continue
+                if stop.is_set():
+                    break
+                first = log_ns if first is None else first
+                due = start_wall + int((log_ns - first) / self.rate)
+                while (wait := due - _LEAD_NS - time.monotonic_ns()) > 0:
+                    executor.spin_once(timeout_sec=min(wait * 1e-9, 0.05))
+                    if stop.is_set():
+                        break
+                while time.monotonic_ns() < due:
+                    pass
+                if self._clock_pub is not None:
+                    msg = Clock()
+                    msg.clock.sec, msg.clock.nanosec = divmod(log_ns, 1_000_000_000)
+                    self._clock_pub.publish(msg)
+                self.stats.errors_ns.append(time.monotonic_ns() - due)
+                self._pubs[topic].publish(data)
+                self.stats.published += 1
+            self.stats.loops += 1
+            if not loop:
+                break
+        return self.stats
+
+
+def _slack() -> None:
+    """Timer slack 1 ns for this thread (Linux), so that timed waits end on time."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6").prctl(29, 1, 0, 0, 0)
+
+
+def main(args: list[str] | None = None) -> int:
+    """``ros2 run ncs_testbed replay --ros-args -p file:=run.mcap [-p rate:=1.0] ...``."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    node = rclpy.create_node("replay")
+    try:
+        file = node.declare_parameter("file", "").value
+        rate = node.declare_parameter("rate", 1.0).value
+        topics = node.declare_parameter("topics", [""]).value
+        do_loop = node.declare_parameter("loop", False).value
+        clock = node.declare_parameter("clock", False).value
+        if not file:
+            raise RecordingError("parameter 'file' (the MCAP to replay) is required")
+        replayer = Replayer(node, Path(file), rate=rate, topics=[t for t in topics if t],
+                            clock=clock)  # fmt: skip
+        executor = EventsExecutor()
+        executor.add_node(node)
+        stats = replayer.play(executor, stop, loop=do_loop)
+        node.get_logger().info(f"replay finished: {stats.summary()}")
+    except RecordingError as exc:
+        print(f"replay: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,444 @@
+"""Write ROS 2 CDR messages to an MCAP file that ``ros2 bag`` (Jazzy) and Foxglove open.
+
+The file follows what rosbag2's MCAP storage plugin writes (ros2/rosbag2,
+``rosbag2_storage_mcap/src/mcap_storage.cpp``): profile ``ros2``; one ``ros2msg`` schema per
+type, named ``pkg/msg/Type``, holding the concatenated definition of
+:func:`ncs_testbed.recording.schema.message_definition`; one ``cdr`` channel per topic with the
+metadata ``offered_qos_profiles`` (see :mod:`ncs_testbed.recording.qos`) and
+``topic_type_hash``; and, before the summary, a Metadata record ``rosbag2`` whose
+``serialized_metadata`` is the YAML of rosbag2's ``BagMetadata`` at version 9 (Jazzy), as
+``MCAPStorage::update_metadata`` writes it (``YAML::convert<BagMetadata>::encode`` in
+``rosbag2_storage/include/rosbag2_storage/yaml.hpp``).
+
+Crash safety. Messages are collected in a chunk that is zstd-compressed and written when it
+exceeds ``chunk_size`` bytes, or when it spans ``max_chunk_interval_ns`` of log time or
+``max_chunk_age_s`` of wall time (through ``mcap.writer.Writer.flush``, which closes the chunk
+in progress). The file object is flushed to the OS after every chunk, so a process killed by
+SIGKILL leaves a file readable up to its last complete chunk by
+:func:`ncs_testbed.recording.reader.load`. No fsync: the data is safe from a crash of the
+process, not from one of the machine. A topic that goes silent leaves its last chunk open;
+call :meth:`BagWriter.flush` from a timer if that matters.
+"""
+
+from __future__ import annotations
+
+import operator
+import os
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import yaml
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType
+from mcap.writer import Writer as McapWriter
+
+from ncs_testbed import __version__
+from ncs_testbed.recording.qos import offered_qos_profiles_yaml, parse_offered_qos_profiles
+from ncs_testbed.recording.schema import (
+    RecordingError,
+    message_definition,
+    normalize_type_name,
+)
+from ncs_testbed.recording.schema import type_hash as lookup_type_hash
+
+__all__ = ["BAG_METADATA_VERSION", "BagWriter", "bag_metadata_yaml"]
+
+BAG_METADATA_VERSION = 9
+"""rosbag2's ``BagMetadata::version`` in Jazzy."""
+
+_COMPRESSION = {
+    "zstd": CompressionType.ZSTD,
+    "lz4": CompressionType.LZ4,
+    "none": CompressionType.NONE,
+    "": CompressionType.NONE,
+}
+
+
+class _CountingFile:
+    """The output file as mcap's Writer sees it: counts the bytes handed to it.
+
+    The count doubles as ``tell()`` (the file is written from byte 0, never seeked), and a
+    change of the count after a message tells :class:`BagWriter` that a chunk was written.
+    """
+
+    def __init__(self, path: Path) -> None:
+        self._file = open(path, "wb")  # noqa: SIM115 - closed by BagWriter.finish
+        self.count = 0
+
+    def write(self, data: bytes) -> int:
+        self._file.write(data)
+        self.count += len(data)
+        return len(data)
+
+    def tell(self) -> int:
+        return self.count
+
+    def flush(self) -> None:
+        self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+
+class _Dumper(yaml.SafeDumper):
+    """Indent sequences under their key, as yaml-cpp's block emitter does."""
+
+    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
+        return super().increase_indent(flow, False)
+
+
+def bag_metadata_yaml(metadata: Mapping[str, Any]) -> str:
+    """YAML text of a BagMetadata mapping, in yaml-cpp's block layout (keys in given order)."""
+    return yaml.dump(
+        dict(metadata), Dumper=_Dumper, sort_keys=False, default_flow_style=False, width=1 << 16
+    )
+
+
+def _time(name: str, value: Any) -> int:
+    if isinstance(value, bool):
+        raise RecordingError(f"{name} must be an integer number of ns, got {value!r}")
+    try:
+        ns = operator.index(value)
+    except TypeError:
+        raise RecordingError(
+            f"{name} must be an integer number of ns, got {type(value).__name__} {value!r}"
+        ) from None
+    if ns < 0 or ns >= 2**64:
+        raise RecordingError(f"{name} must be in [0, 2**64) ns, got {ns}")
+    return ns
+
+
+class BagWriter:
+    """An MCAP recording of ROS 2 topics, written as messages arrive.
+
+    The file is created and its header written on construction; :meth:`finish` (or leaving
+    the ``with`` block) writes the ``rosbag2`` metadata and the summary and closes it. Not
+    thread-safe: callers that write from several threads hold one lock around the calls.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Output ``.mcap`` file (overwritten).
+    chunk_size : int
+        Uncompressed size, bytes, above which a chunk is closed and written.
+    compression : {"zstd", "lz4", "none"}
+        Chunk compression.
+    profile : str
+        MCAP profile of the header (``ros2`` for rosbag2).
+    max_chunk_interval_ns : int or None
+        Close a chunk once its messages span this much log time, ns (None: no bound). The
+        default, 1 s, bounds what a SIGKILL loses to about 1 s of data.
+    max_chunk_age_s : float or None
+        Close a chunk once it has been open this long in wall (monotonic) time, s.
+    ros_distro : str
+        ``ros_distro`` of the rosbag2 metadata.
+
+    Examples
+    --------
+    >>> with BagWriter("run.mcap") as bag:  # doctest: +SKIP
+    ...     ch = bag.add_channel("/motor/state", "sensor_msgs/msg/JointState",
+    ...                          offered_qos_profiles=qos_yaml)
+    ...     bag.write(ch, cdr_bytes, log_time_ns=t, publish_time_ns=stamp)
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        *,
+        chunk_size: int = 262144,
+        compression: str = "zstd",
+        profile: str = "ros2",
+        max_chunk_interval_ns: int | None = 1_000_000_000,
+        max_chunk_age_s: float | None = 1.0,
+        ros_distro: str = "jazzy",
+    ) -> None:
+        if compression not in _COMPRESSION:
+            choices = sorted(k for k in _COMPRESSION if k)
+            raise RecordingError(f"compression {compression!r}: expected one of {choices}")
+        if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+            raise RecordingError(f"chunk_size must be a positive int of bytes, got {chunk_size!r}")
+        if max_chunk_interval_ns is not None:
+            max_chunk_interval_ns = _time("max_chunk_interval_ns", max_chunk_interval_ns)
+        if max_chunk_age_s is not None and not max_chunk_age_s > 0:
+            raise RecordingError(f"max_chunk_age_s must be > 0, got {max_chunk_age_s!r}")
+        self.path = Path(path)
+        self._max_interval = max_chunk_interval_ns
+        self._max_age = max_chunk_age_s
+        self._ros_distro = ros_distro
+        try:
+            self._file = _CountingFile(self.path)
+        except OSError as exc:
+            raise RecordingError(f"cannot create {self.path}: {exc.strerror or exc}") from None
+        self._mcap = McapWriter(
+            self._file,  # type: ignore[arg-type]  # a duck-typed binary stream
+            chunk_size=chunk_size,
+            compression=_COMPRESSION[compression],
+            enable_crcs=True,
+        )
+        self._mcap.start(profile=profile, library=f"ncs_testbed/{__version__} {LIBRARY_IDENTIFIER}")
+        self._file.flush()
+        self._schemas: dict[str, int] = {}
+        self._channels: dict[int, dict[str, Any]] = {}
+        self._by_topic: dict[str, int] = {}
+        self._counts: dict[int, int] = {}
+        self._first_ns: int | None = None
+        self._last_ns: int | None = None
+        self._chunk_start_ns: int | None = None
+        self._chunk_opened = 0.0
+        self._written = self._file.count
+        self._finished = False
+
+    # -- properties -------------------------------------------------------------------------
+
+    @property
+    def message_count(self) -> int:
+        """Messages written so far."""
+        return sum(self._counts.values())
+
+    @property
+    def topic_counts(self) -> dict[str, int]:
+        """Messages written so far, per topic."""
+        return {c["topic"]: self._counts[cid] for cid, c in self._channels.items()}
+
+    @property
+    def bytes_written(self) -> int:
+        """Bytes handed to the file so far (the chunk in progress not included)."""
+        return self._file.count
+
+    @property
+    def finished(self) -> bool:
+        """Whether :meth:`finish` has run."""
+        return self._finished
+
+    # -- writing ----------------------------------------------------------------------------
+
+    def _check_open(self) -> None:
+        if self._finished:
+            raise RecordingError(f"{self.path}: the recording is finished; nothing more is written")
+
+    def add_channel(
+        self,
+        topic: str,
+        type_name: str,
+        *,
+        offered_qos_profiles: str | Sequence[Mapping[str, Any]] = "",
+        type_hash: str | None = None,
+    ) -> int:
+        """Register a topic; returns its channel id for :meth:`write`.
+
+        Parameters
+        ----------
+        topic : str
+            Topic name, as recorded (fully qualified, e.g. ``/motor/state``).
+        type_name : str
+            ``pkg/msg/Type``; its schema is registered once, on its first channel.
+        offered_qos_profiles : str or sequence of mapping
+            The YAML of :func:`~ncs_testbed.recording.qos.offered_qos_profiles_yaml`, or the
+            profile mappings themselves.
+        type_hash : str, optional
+            ``RIHS01_…``; default: the hash of the installed type, if any.
+
+        Raises
+        ------
+        RecordingError
+            Empty topic, bad or unknown type, topic already registered with another type.
+        """
+        self._check_open()
+        if not isinstance(topic, str) or not topic.strip() or topic != topic.strip():
+            raise RecordingError(f"bad topic name {topic!r}: must be a non-empty name")
+        pkg, namespace, name = normalize_type_name(type_name)
+        full_type = f"{pkg}/{namespace}/{name}"
+        if topic in self._by_topic:
+            cid = self._by_topic[topic]
+            if self._channels[cid]["type"] != full_type:
+                raise RecordingError(
+                    f"topic {topic} is recorded as {self._channels[cid]['type']}, not {full_type}"
+                )
+            return cid
+        if not isinstance(offered_qos_profiles, str):
+            offered_qos_profiles = offered_qos_profiles_yaml(offered_qos_profiles)
+        qos_profiles = parse_offered_qos_profiles(offered_qos_profiles)
+        if type_hash is None:
+            type_hash = lookup_type_hash(full_type)
+        schema_id = self._schemas.get(full_type)
+        if schema_id is None:
+            definition = message_definition(full_type)
+            schema_id = self._mcap.register_schema(full_type, "ros2msg", definition.encode())
+            self._schemas[full_type] = schema_id
+        metadata = {"offered_qos_profiles": offered_qos_profiles}
+        if type_hash:
+            metadata["topic_type_hash"] = type_hash
+        cid = self._mcap.register_channel(topic, "cdr", schema_id, metadata)
+        self._channels[cid] = {
+            "topic": topic,
+            "type": full_type,
+            "qos": qos_profiles,
+            "type_hash": type_hash or "",
+        }
+        self._by_topic[topic] = cid
+        self._counts[cid] = 0
+        if self._file.count != self._written:
+            # Registering can close a full chunk of pending messages too.
+            self._chunk_written()
+        return cid
+
+    def write(
+        self,
+        channel_id: int,
+        data: bytes | bytearray | memoryview,
+        log_time_ns: int,
+        publish_time_ns: int | None = None,
+    ) -> None:
+        """Append one serialized (CDR) message.
+
+        Parameters
+        ----------
+        channel_id : int
+            From :meth:`add_channel`.
+        data : bytes-like
+            The serialized message, as received.
+        log_time_ns : int
+            Receive time, ns (rosbag2's ``recv_timestamp``; playback is paced by it).
+        publish_time_ns : int, optional
+            Publish time, ns; default ``log_time_ns``.
+
+        Raises
+        ------
+        RecordingError
+            Unknown channel, data not bytes, time not a non-negative int, writer finished.
+        """
+        self._check_open()
+        if (
+            isinstance(channel_id, bool)
+            or not isinstance(channel_id, int)
+            or (channel_id not in self._channels)
+        ):
+            raise RecordingError(f"write to unknown channel id {channel_id!r}")
+        if not isinstance(data, (bytes, bytearray, memoryview)):
+            raise RecordingError(
+                f"{self._channels[channel_id]['topic']}: message data must be bytes, "
+                f"got {type(data).__name__}"
+            )
+        log_ns = _time("log_time_ns", log_time_ns)
+        pub_ns = log_ns if publish_time_ns is None else _time("publish_time_ns", publish_time_ns)
+        if self._chunk_start_ns is None:
+            self._chunk_start_ns = log_ns
+            self._chunk_opened = time.monotonic()
+        self._mcap.add_message(
+            channel_id, log_ns, bytes(data), pub_ns, sequence=self._counts[channel_id] & 0xFFFFFFFF
+        )
+        self._counts[channel_id] += 1
+        self._first_ns = log_ns if self._first_ns is None else min(self._first_ns, log_ns)
+        self._last_ns = log_ns if self._last_ns is None else max(self._last_ns, log_ns)
+        if self._file.count != self._written:
+            # The message filled the chunk and mcap wrote it out: hand it to the OS now.
+            self._chunk_written()
+        elif self._chunk_due(log_ns):
+            self.flush()
+
+    def _chunk_due(self, log_ns: int) -> bool:
+        if (
+            self._max_interval is not None
+            and self._chunk_start_ns is not None
+            and abs(log_ns - self._chunk_start_ns) >= self._max_interval
+        ):
+            return True
+        return self._max_age is not None and time.monotonic() - self._chunk_opened >= self._max_age
+
+    def _chunk_written(self) -> None:
+        self._file.flush()
+        self._written = self._file.count
+        self._chunk_start_ns = None
+
+    def flush(self) -> None:
+        """Close the chunk in progress, write it and flush the file to the OS (no fsync)."""
+        self._check_open()
+        self._mcap.flush()
+        self._chunk_written()
+
+    def add_metadata(self, name: str, values: Mapping[str, str]) -> None:
+        """Write a Metadata record (a named map of strings), e.g. ``ncs_testbed.run``.
+
+        Raises
+        ------
+        RecordingError
+            Empty name, or a key or value that is not a string.
+        """
+        self._check_open()
+        if not isinstance(name, str) or not name:
+            raise RecordingError(f"metadata name must be a non-empty string, got {name!r}")
+        if not isinstance(values, Mapping):
+            raise RecordingError(f"metadata {name}: values must be a mapping of strings")
+        for key, value in values.items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise RecordingError(
+                    f"metadata {name}: {key!r} → {type(value).__name__}: keys and values must be "
+                    "strings (JSON-encode other values)"
+                )
+        self._mcap.add_metadata(name, dict(values))
+        self._file.flush()
+        self._written = self._file.count
+
+    def bag_metadata(self) -> dict[str, Any]:
+        """rosbag2's BagMetadata (version 9) of what was written so far, as plain data."""
+        start = self._first_ns or 0
+        duration = (self._last_ns - self._first_ns) if self._first_ns is not None else 0
+        count = self.message_count
+        return {
+            "version": BAG_METADATA_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": start},
+            "message_count": count,
+            "topics_with_message_count": [
+                {
+                    "topic_metadata": {
+                        "name": c["topic"],
+                        "type": c["type"],
+                        "serialization_format": "cdr",
+                        "offered_qos_profiles": c["qos"],
+                        "type_description_hash": c["type_hash"],
+                    },
+                    "message_count": self._counts[cid],
+                }
+                for cid, c in self._channels.items()
+            ],
+            # rosbag2's own file/message compression, not MCAP chunk compression.
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [self.path.name],
+            "files": [
+                {
+                    "path": self.path.name,
+                    "starting_time": {"nanoseconds_since_epoch": start},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": count,
+                }
+            ],
+            "custom_data": {},
+            "ros_distro": self._ros_distro,
+        }
+
+    def finish(self) -> None:
+        """Write the last chunk, the ``rosbag2`` metadata and the summary; close the file.
+
+        Idempotent. The file is closed even if writing the end fails.
+        """
+        if self._finished:
+            return
+        self._finished = True
+        try:
+            self._mcap.flush()
+            serialized = bag_metadata_yaml(self.bag_metadata())
+            self._mcap.add_metadata("rosbag2", {"serialized_metadata": serialized})
+            self._mcap.finish()
+            self._file.flush()
+        finally:
+            self._file.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.finish()

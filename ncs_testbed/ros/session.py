@@ -1,0 +1,73 @@
+"""An rclpy node of this process in an isolated run's domain, for observers, feeders and checks.
+
+The environment variables that rclpy reads at initialisation (``ROS_DOMAIN_ID``, discovery
+range, Fast DDS transports) are applied only while the context is created, in a private
+Context without rclpy's signal handlers, so that several such sessions (one per test) coexist
+and a signal means what the owner decides.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import time
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+__all__ = ["Session", "dds_environ", "ros_session"]
+
+_DDS_PREFIXES = ("ROS_", "FASTDDS_", "RMW_")
+
+
+@contextlib.contextmanager
+def dds_environ(env: Mapping[str, str]) -> Iterator[None]:
+    """Temporarily apply the DDS-related variables of ``env`` to this process."""
+    keys = [k for k in env if k.startswith(_DDS_PREFIXES)]
+    saved = {k: os.environ.get(k) for k in keys}
+    os.environ.update({k: env[k] for k in keys})
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+
+
+@dataclass
+class Session:
+    """A node and its EventsExecutor in a private context."""
+
+    context: Context
+    node: Node
+    executor: EventsExecutor
+
+    def spin_for(self, seconds: float) -> None:
+        """Process callbacks for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            self.executor.spin_once(timeout_sec=min(left, 0.05))
+
+
+@contextlib.contextmanager
+def ros_session(env: Mapping[str, str], node_name: str) -> Iterator[Session]:
+    """A node named ``node_name`` in the domain of ``env``; everything is shut down on exit."""
+    context = Context()
+    with dds_environ(env):
+        rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+        node = rclpy.create_node(node_name, context=context)
+    executor = EventsExecutor(context=context)
+    executor.add_node(node)
+    try:
+        yield Session(context, node, executor)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)

@@ -1,0 +1,93 @@
+"""What a run was: the ``ncs_testbed.run`` metadata record written into every recording.
+
+It holds everything needed to trace an observed onset back to its configuration and to the
+analytic prediction made at record time: motor constants, gains and integrator, each relay's
+delay and loss models with their seeds, the time mode, the package version and git commit, the
+host, the start time, and τ*, ω_c (and, once issue 5 provides it, τ*_h).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime
+import math
+import platform
+import socket
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from dc_motor_sim.presets import get_motor
+from ncs_testbed import __version__
+from ncs_testbed.direct_method import delay_margin
+from ncs_testbed.loop import loop_equation
+from ncs_testbed.quasipoly import MarginError
+from ncs_testbed.ros.loop import LoopSpec
+
+__all__ = ["git_commit", "run_metadata"]
+
+
+def git_commit(path: Path | None = None) -> str | None:
+    """The commit of the source tree the package runs from, if it is a git checkout."""
+    here = path or Path(__file__).resolve().parent
+    try:
+        done = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=5, check=False,
+        )  # fmt: skip
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return done.stdout.strip() or None if done.returncode == 0 else None
+
+
+def run_metadata(spec: LoopSpec, *, time_mode: str = "wall") -> dict[str, Any]:
+    """The metadata of a run of ``spec`` (JSON-ready; non-finite numbers become None).
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop as started.
+    time_mode : str
+        ``wall`` (issue 5 adds ``lockstep``).
+    """
+    motor = get_motor(spec.motor)
+    try:
+        margin = delay_margin(loop_equation(motor, spec.kp, spec.ki))
+        prediction = {
+            "tau_star": margin.tau_star if math.isfinite(margin.tau_star) else None,
+            "omega_c": margin.omega_c if math.isfinite(margin.omega_c) else None,
+            "classification": margin.classification,
+            "tau_star_sampled": None,  # the sampled-data margin comes with issue 5
+        }
+    except MarginError as exc:
+        prediction = {"error": str(exc)}
+    relays = {}
+    for name in ("feedback", "feedforward"):
+        relay = getattr(spec, name)
+        relays[name] = {
+            "delay": relay.delay_model_object().describe(),
+            "loss": relay.loss_model_object().describe(),
+            "order": relay.order,
+            "seed": relay.seed,
+        }
+    return {
+        "motor": {"preset": spec.motor, **dataclasses.asdict(motor)},
+        "controller": {
+            "kp": spec.kp,
+            "ki": spec.ki,
+            "integrator": spec.integrator,
+            "setpoint": spec.setpoint,
+        },
+        "sampling": {"rate_hz": spec.rate_hz},
+        "relays": relays,
+        "time_mode": time_mode,
+        "package_version": __version__,
+        "git_commit": git_commit(),
+        "host": {
+            "name": socket.gethostname(),
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+        },
+        "start_time": datetime.datetime.now(datetime.UTC).isoformat(),
+        "prediction": prediction,
+    }
