@@ -18,10 +18,10 @@ import tempfile
 import time
 from pathlib import Path
 
-from ncs_testbed.recording.reader import load
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
 from ncs_testbed.ros.session import ros_session
@@ -47,7 +47,7 @@ def record(rate: float, seconds: float, workdir: Path, sample_rss_every: float =
             ], env)  # fmt: skip
             with ros_session(env, "bench_publisher") as session:
                 ex = session.executor
-                pub = session.node.create_publisher(JointState, TOPIC, QoSProfile(depth=1000))
+                pub = session.node.create_publisher(JointState, TOPIC, QoSProfile(depth=10000))
                 deadline = time.monotonic() + 30
                 while pub.get_subscription_count() == 0:
                     if time.monotonic() > deadline:

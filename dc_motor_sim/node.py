@@ -183,7 +183,9 @@ class DCMotorNode(Node):
         self._watchdog_at_ns: int | None = None
         self._trip_reported = False
 
-        self._pub = self.create_publisher(JointState, "motor/state", 10)
+        # History of 100 samples (0.1 s at 1 kHz): a reliable reader that falls behind briefly
+        # (the recorder, under load) is caught up from it instead of losing samples.
+        self._pub = self.create_publisher(JointState, "motor/state", 100)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(JointState, "motor/command", self._on_command, 10)
         self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)

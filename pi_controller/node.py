@@ -124,7 +124,9 @@ class PIControllerNode(Node):
         self._stale = 0
         self._last_command = math.nan
 
-        self._pub = self.create_publisher(JointState, "controller/command", 10)
+        # History of 100 samples (0.1 s at 1 kHz): a reliable reader that falls behind briefly
+        # (the recorder, under load) is caught up from it instead of losing samples.
+        self._pub = self.create_publisher(JointState, "controller/command", 100)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(JointState, "controller/measurement", self._on_measurement, 10)
         self.create_subscription(Float64, "controller/setpoint", self._on_setpoint, 10)

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 
 EXECUTABLES = ["ncs-testbed"]
+NODES = ["dc_motor_sim", "pi_controller", "delay_relay", "recorder", "replay"]
 
 
 @pytest.fixture(scope="module")
@@ -40,6 +41,19 @@ def test_executable_under_lib(prefix, exe):
     )
     assert done.returncode == 0, done.stderr
     assert "ncs-testbed" in done.stdout
+
+
+@pytest.mark.parametrize("exe", NODES)
+def test_node_executables_under_lib(prefix, exe):
+    # `ros2 run ncs_testbed <node>` runs this file; starting one is an integration test.
+    path = prefix / "lib" / "ncs_testbed" / exe
+    assert path.is_file()
+    assert os.access(path, os.X_OK)
+    assert path.read_text().startswith("#!/usr/bin/env python3")
+
+
+def test_launch_file_installed(prefix):
+    assert (prefix / "share" / "ncs_testbed" / "launch" / "testbed.launch.py").is_file()
 
 
 def test_console_script_installed():

@@ -510,6 +510,18 @@ def test_fifo_properties(trace_us, script):
         previous = r.release_ns
 
 
+def _release_calls(script) -> list[tuple[int, int, int]]:
+    """(time, index, messages offered before it) of each release call of a drive() script."""
+    now, offered, out = 0, 0, []
+    for i, (action, gap_us) in enumerate(script):
+        now += gap_us * 1000
+        if action == "offer":
+            offered += 1
+        else:
+            out.append((now, i, offered))
+    return out
+
+
 @settings(max_examples=60, deadline=None)
 @given(trace_us=delays_ms, script=events)
 def test_reorder_releases_each_message_once_at_its_due_time(trace_us, script):
@@ -520,15 +532,17 @@ def test_reorder_releases_each_message_once_at_its_due_time(trace_us, script):
     due = {o.seq: o.due_ns for o in offers}
     for r in rs:
         assert r.release_ns == r.due_ns == due[r.seq]
-    # Released by (due, seq) within each call, and never later than the first call at or after
-    # the due time.
+    # Released by (due, seq) within each call, and never later than the first release call
+    # made after the message was offered at a time at or after its due time.
     calls = sorted({c for c, _ in released})
     for c in calls:
         batch = [(r.due_ns, r.seq) for cc, r in released if cc == c]
         assert batch == sorted(batch)
-    for call_ns, r in released:
-        earlier = [c for c in calls if c < call_ns]
-        assert not earlier or earlier[-1] < r.due_ns
+    for when, seq, n_offered in _release_calls(script):
+        for call_ns, r in released:
+            # A call after message r was offered, at a time ≥ its due, must have released it.
+            if r.seq < n_offered and when >= r.due_ns:
+                assert call_ns <= when, (r, when)
 
 
 @settings(max_examples=60, deadline=None)

@@ -49,7 +49,7 @@ class ControllerCheck:
     max_rel_difference : float
         The same relative to max |u_recorded|.
     max_abs_difference_outside_steps : float
-        Largest difference over the commands more than two samples away from a setpoint
+        Largest difference over the commands more than 50 samples away from a setpoint
         change, V (see :func:`_near_setpoint_changes`).
     """
 
@@ -135,12 +135,14 @@ def check_controller(path: Path, workdir: Path, *, rate: float = 1.0) -> Control
     return ControllerCheck(len(recorded), len(diffs), diff, diff / scale, outside)
 
 
-def _near_setpoint_changes(path: Path, stamps: list[int], around: int = 2) -> set[int]:
+def _near_setpoint_changes(path: Path, stamps: list[int], around: int = 50) -> set[int]:
     """Stamps of the commands within ``around`` samples of each recorded setpoint change.
 
-    Whether a setpoint message reached the controller just before or just after a given
-    measurement is decided by the middleware, in the run and again in the replay; those few
-    commands may legitimately differ by Kp·Δr.
+    Which measurement a setpoint message lands between is decided by the middleware, in the
+    run and again in the replay (two writers, no common order), so the commands computed
+    around a step may legitimately differ by Kp·Δr. On a loaded 2-core machine the two can
+    drift apart by several ms, hence 50 samples (50 ms at 1 kHz); every command after that
+    differs by one integral increment at most, while a changed law changes all of them.
     """
     out: set[int] = set()
     for m in read_ros2_messages(str(path), topics=["/controller/setpoint"]):

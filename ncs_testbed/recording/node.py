@@ -17,6 +17,7 @@ import json
 import signal
 import sys
 import threading
+import time
 from pathlib import Path
 
 import rclpy
@@ -50,7 +51,7 @@ DEFAULT_TOPICS = (
     "/rosout",
 )
 _DISCOVERY_PERIOD_S = 0.2
-_DEPTH = 1000
+_DEPTH = 10000  # samples the reader may queue: 0.5 s at 20k msg/s, 10 s at 1 kHz
 
 
 def qos_fields(qos) -> dict[str, object]:
@@ -122,7 +123,6 @@ class RecorderNode(Node):
                 "ncs_testbed.run",
                 {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()},
             )
-        self._lock = threading.Lock()
         self._pending = [self.resolve_topic_name(t) for t in self.get_parameter("topics").value]
         self._subs: dict[str, object] = {}
         self._received = 0
@@ -176,18 +176,23 @@ class RecorderNode(Node):
             self.get_logger().info(f"recording {topic} ({type_name})")
 
     def _writer_callback(self, channel: int, stamped: bool):
+        # The receive time in the node's clock. Without sim time that is the system clock, read
+        # directly: rclpy's Clock.now() costs several µs per message at 20k msg/s.
         clock = self.get_clock()
+        use_sim = bool(self.get_parameter("use_sim_time").value)
+        now_ns = (lambda: clock.now().nanoseconds) if use_sim else time.time_ns
+        write = self._writer.write
 
-        def write(data: bytes) -> None:
-            now = clock.now().nanoseconds
+        # No lock: the EventsExecutor runs every callback (and the flush timer) in one thread.
+        def record(data: bytes) -> None:
+            now = now_ns()
             stamp = header_stamp_ns(data) if stamped else None
             if stamp is None or stamp < 0:  # no header, or a pre-epoch stamp the format refuses
                 stamp = now
-            with self._lock:
-                self._writer.write(channel, data, now, stamp)
-                self._received += 1
+            write(channel, data, now, stamp)
+            self._received += 1
 
-        return write
+        return record
 
     @property
     def subscribed(self) -> list[str]:
@@ -210,13 +215,11 @@ class RecorderNode(Node):
         self._diag_pub.publish(arr)
 
     def _flush(self) -> None:
-        with self._lock:
-            self._writer.flush()
+        self._writer.flush()
 
     def finish(self) -> None:
         """Write the summary and the rosbag2 metadata; idempotent."""
-        with self._lock:
-            self._writer.finish()
+        self._writer.finish()
 
 
 def main(args: list[str] | None = None) -> int:
