@@ -538,7 +538,7 @@ def test_reorder_releases_each_message_once_at_its_due_time(trace_us, script):
     for c in calls:
         batch = [(r.due_ns, r.seq) for cc, r in released if cc == c]
         assert batch == sorted(batch)
-    for when, seq, n_offered in _release_calls(script):
+    for when, _index, n_offered in _release_calls(script):
         for call_ns, r in released:
             # A call after message r was offered, at a time ≥ its due, must have released it.
             if r.seq < n_offered and when >= r.due_ns:
