@@ -12,7 +12,6 @@ leaves it readable up to its last complete chunk (see :mod:`ncs_testbed.recordin
 
 from __future__ import annotations
 
-import importlib
 import json
 import signal
 import sys
@@ -28,6 +27,7 @@ from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
+from ncs_testbed.recording.msgtypes import message_class
 from ncs_testbed.recording.qos import offered_qos_profiles_yaml
 from ncs_testbed.recording.schema import (
     RecordingError,
@@ -67,11 +67,6 @@ def qos_fields(qos) -> dict[str, object]:
         "liveliness_lease_duration_ns": int(qos.liveliness_lease_duration.nanoseconds),
         "avoid_ros_namespace_conventions": bool(qos.avoid_ros_namespace_conventions),
     }
-
-
-def _message_class(type_name: str):
-    pkg, _, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 class RecorderNode(Node):
@@ -148,7 +143,7 @@ class RecorderNode(Node):
                 continue
             type_name = infos[0].topic_type
             try:
-                msg_class = _message_class(type_name)
+                msg_class = message_class(type_name)
                 channel = self._writer.add_channel(
                     topic,
                     type_name,
@@ -157,7 +152,7 @@ class RecorderNode(Node):
                     ),
                     type_hash=type_hash(type_name),
                 )
-            except (RecordingError, ImportError, AttributeError, ValueError) as exc:
+            except RecordingError as exc:
                 self.get_logger().error(f"cannot record {topic} ({type_name}): {exc}")
                 self._pending.remove(topic)
                 continue

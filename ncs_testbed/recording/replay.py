@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import importlib
 import signal
 import statistics
 import sys
@@ -32,6 +31,7 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
+from ncs_testbed.recording.msgtypes import message_class
 from ncs_testbed.recording.schema import RecordingError
 
 __all__ = ["DEFAULT_EXCLUDED", "ReplayStats", "Replayer", "main"]
@@ -61,14 +61,6 @@ class ReplayStats:
             "schedule_error_p99_s": e[min(len(e) - 1, int(0.99 * len(e)))] * 1e-9,
             "schedule_error_max_s": e[-1] * 1e-9,
         }
-
-
-def _message_class(type_name: str):
-    try:
-        pkg, _, name = type_name.split("/")
-        return getattr(importlib.import_module(f"{pkg}.msg"), name)
-    except (ValueError, ImportError, AttributeError):
-        raise RecordingError(f"message type {type_name!r} is not installed") from None
 
 
 def _channels(path: Path) -> dict[str, str]:
@@ -137,7 +129,7 @@ class Replayer:
                 self.topics is not None and topic in self.topics
             ):
                 self._pubs[topic] = node.create_publisher(
-                    _message_class(type_name), topic, QoSProfile(depth=1000)
+                    message_class(type_name), topic, QoSProfile(depth=1000)
                 )
 
     def _selected(self) -> Iterator[tuple[str, str, int, bytes]]:

@@ -18,6 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ncs_testbed.recording.node import DEFAULT_TOPICS
 from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
@@ -26,16 +27,8 @@ from ncs_testbed.ros.session import ros_session
 pytestmark = pytest.mark.integration
 
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
-LOOP_TOPICS = {
-    "/motor/state",
-    "/motor/command",
-    "/controller/measurement",
-    "/controller/command",
-    "/controller/setpoint",
-    "/diagnostics",
-    "/parameter_events",
-    "/rosout",
-}
+# Every default topic but /clock, which exists only in lockstep.
+LOOP_TOPICS = set(DEFAULT_TOPICS) - {"/clock"}
 
 
 @pytest.fixture(scope="module")
