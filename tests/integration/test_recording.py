@@ -68,8 +68,8 @@ def test_recording_opens_with_the_mcap_reader(recorded_run):
     # 3 s of 1 kHz state, plus start-up: at least 2700 samples (timer gaps lose a few %).
     assert counts["/motor/state"] > 2700
     assert counts["/controller/setpoint"] == 1
-    # The nodes' parameter declarations (and any runtime change) are in the log.
-    assert counts["/parameter_events"] > 0
+    # /parameter_events has its channel (asserted above): the declarations at start-up may
+    # precede the recorder's match, and this run changes no parameter, so no count is asserted.
 
 
 def _json_or_text(value: str):
