@@ -259,3 +259,30 @@ def test_check_controller(recorded_run):
     # that command by Kp·r = 3 V, and every later one by one integral increment,
     # Ki·h·r = 1.0·0.001·10 = 0.01 V (h = 1 ms). 0.011 V allows that and nothing else.
     assert result["max_abs_difference_outside_steps"] <= 0.011
+
+
+def test_runtime_parameter_change_is_in_the_recording(loop_factory, tmp_path):
+    from ncs_testbed.recording.reader import messages
+    from ncs_testbed.ros.loop import LoopSpec
+
+    from .helpers import set_parameters
+
+    path = tmp_path / "params.mcap"
+    loop = loop_factory(LoopSpec(initial_setpoint=10.0, record=str(path)))
+    mon = loop.monitor
+
+    def recording_everything() -> bool:
+        d = mon.diagnostics.get("/recorder", {})
+        pending = {t for t in str(d.get("pending") or "").split(",") if t}
+        return "messages" in d and pending <= {"/clock"}
+
+    assert mon.spin_until(recording_everything, 30.0), mon.diagnostics.get("/recorder")
+    assert set_parameters(mon, "/feedforward", {"delay": 0.015})[0].successful
+    mon.spin_for(1.0)
+    loop.group.shutdown()  # SIGINT: the recorder finishes the file
+    changed = [
+        (msg.node, p.name, p.value.double_value)
+        for topic, _, _, _, msg in messages(path, topics=["/parameter_events"])
+        for p in msg.changed_parameters
+    ]
+    assert ("/feedforward", "delay", 0.015) in changed
