@@ -39,8 +39,9 @@ def test_run_prints_summary(tmp_path):
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     s = json.loads(done.stdout)
-    # 3 s at 1 kHz; timer gaps on a loaded machine lose a few percent at most.
-    assert s["samples"] > 2700
+    # 3 s at 1 kHz. The motor's Python timer skips ticks on a loaded 2-core machine (down to
+    # about 850 Hz seen in a full test run), so 2000 is the bound.
+    assert s["samples"] > 2000
     assert s["response"]["final"] == pytest.approx(10.0, abs=0.1)
     assert s["delay_configured_s"] == 0.02
     assert s["command_age_median_s"] > 0.02  # the middleware adds, never subtracts
