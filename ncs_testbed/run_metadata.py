@@ -3,7 +3,7 @@
 It holds everything needed to trace an observed onset back to its configuration and to the
 analytic prediction made at record time: motor constants, gains and integrator, each relay's
 delay and loss models with their seeds, the time mode, the package version and git commit, the
-host, the start time, and τ*, ω_c (and, once issue 5 provides it, τ*_h).
+host, the start time, and τ*, ω_c and the sampled-data margin τ*_h at the run's sampling rate.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from ncs_testbed.direct_method import delay_margin
 from ncs_testbed.loop import loop_equation
 from ncs_testbed.quasipoly import MarginError
 from ncs_testbed.ros.loop import LoopSpec
+from ncs_testbed.sampled import sampled_delay_margin
 
 __all__ = ["git_commit", "run_metadata"]
 
@@ -53,11 +54,18 @@ def run_metadata(spec: LoopSpec, *, time_mode: str = "wall") -> dict[str, Any]:
     motor = get_motor(spec.motor)
     try:
         margin = delay_margin(loop_equation(motor, spec.kp, spec.ki))
+        sampled = sampled_delay_margin(
+            motor, spec.kp, spec.ki, h=1.0 / spec.rate_hz, integrator=spec.integrator
+        )
         prediction = {
             "tau_star": margin.tau_star if math.isfinite(margin.tau_star) else None,
             "omega_c": margin.omega_c if math.isfinite(margin.omega_c) else None,
             "classification": margin.classification,
-            "tau_star_sampled": None,  # the sampled-data margin comes with issue 5
+            # The margin of the loop as sampled at rate_hz with this PI form (ncs_testbed.sampled).
+            "tau_star_sampled": sampled.tau_star_sampled
+            if math.isfinite(sampled.tau_star_sampled)
+            else None,
+            "sample_period": 1.0 / spec.rate_hz,
         }
     except MarginError as exc:
         prediction = {"error": str(exc)}

@@ -120,3 +120,28 @@ def test_approximations(capsys):
     assert abs(pade[-1]["relative_error"]) < abs(pade[0]["relative_error"])
     assert main(["approximations"]) == 0
     assert "Padé 6" in capsys.readouterr().out
+
+
+def test_margin_sample_period_adds_tau_star_sampled(capsys):
+    from dc_motor_sim.model import AYASUN_2013
+    from ncs_testbed.sampled import sampled_delay_margin
+
+    out = run_json(capsys, "margin", "--sample-period", "0.001", "--integrator", "tustin",
+                   "--json")  # fmt: skip
+    expected = sampled_delay_margin(AYASUN_2013, 0.3, 1.0, h=0.001, integrator="tustin")
+    assert out["tau_star_sampled"] == expected.tau_star_sampled
+    assert out["sample_period"] == 0.001
+    assert out["integrator"] == "tustin"
+    # Sampling with a hold costs delay margin, less than one period (the ZOH's h/2 plus the
+    # discrete integrator's phase; tests/test_sampled.py checks the size per integrator).
+    assert 0.0 < out["tau_star"] - out["tau_star_sampled"] < 0.001
+
+
+def test_margin_without_sample_period_has_null_sampled(capsys):
+    out = run_json(capsys, "margin", "--json")
+    assert out["tau_star_sampled"] is None
+
+
+def test_margin_sample_period_needs_physical_coefficients(capsys):
+    assert main(["margin", "--sample-period", "0.001", "--coefficients", "paper"]) == 2
+    assert "physical" in capsys.readouterr().err

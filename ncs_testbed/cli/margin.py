@@ -8,10 +8,14 @@ from typing import Any
 
 import numpy as np
 
+from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_loop_options, emit_json, equation_from_args
 from ncs_testbed.direct_method import DelayMarginResult, delay_margin
 from ncs_testbed.frequency import frequency_margins
+from ncs_testbed.quasipoly import MarginError
+from ncs_testbed.sampled import SampledMargin, sampled_delay_margin
 from ncs_testbed.spectral import CrossCheck, crosscheck
+from pi_controller.law import DEFAULT_INTEGRATOR, INTEGRATORS
 
 __all__ = ["register", "run"]
 
@@ -25,6 +29,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     add_loop_options(p)
     p.add_argument("--tau-max", type=float, default=None, help="end of the interval scan, s")
+    p.add_argument(
+        "--sample-period",
+        type=float,
+        default=None,
+        metavar="H",
+        help="also compute the sampled-data margin τ*_h of the loop as the testbed runs it, "
+        "sampled every H s (e.g. 0.001)",
+    )
+    p.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default=DEFAULT_INTEGRATOR,
+        help=f"discrete PI form for τ*_h (default {DEFAULT_INTEGRATOR})",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(run=run)
 
@@ -37,11 +55,39 @@ def run(args: argparse.Namespace) -> int:
     if result.classification == "delay-dependent" and result.tau_star > 0:
         check = crosscheck(equation, result.tau_star, result.omega_c)
     freq = frequency_margins(equation)
+    sampled = _sampled(args)
     if args.json:
-        emit_json(_as_json(args, result, check, freq.to_dict()))
+        out = _as_json(args, result, check, freq.to_dict())
+        out["sample_period"] = args.sample_period
+        out["integrator"] = args.integrator if sampled is not None else None
+        out["tau_star_sampled"] = None if sampled is None else sampled.tau_star_sampled
+        out["sampled"] = None if sampled is None else sampled.to_dict()
+        emit_json(out)
     else:
         print(_as_text(args, result, check, freq.delay_margin))
+        if sampled is not None:
+            gap = result.tau_star - sampled.tau_star_sampled
+            print(
+                f"Sampled-data margin (h = {args.sample_period:g} s, {args.integrator} PI, ZOH "
+                f"from each command's arrival): τ*_h = {sampled.tau_star_sampled:.6f} s at "
+                f"{sampled.omega:.4f} rad/s; τ* − τ*_h = {gap * 1e3:.4f} ms "
+                f"({gap / (args.sample_period / 2):.3f} × h/2)"
+            )
     return 0
+
+
+def _sampled(args: argparse.Namespace) -> SampledMargin | None:
+    """τ*_h when --sample-period is given (the physical motor model is needed)."""
+    if args.sample_period is None:
+        return None
+    if args.coefficients == "paper":
+        raise MarginError("--sample-period needs the motor model: use --coefficients physical")
+    if args.kd:
+        raise MarginError("--sample-period models the PI controller as it runs: --kd must be 0")
+    motor = get_motor(args.motor, alpha=args.alpha, rated_voltage=args.voltage)
+    return sampled_delay_margin(
+        motor, args.kp, args.ki, h=args.sample_period, integrator=args.integrator
+    )
 
 
 def _as_json(

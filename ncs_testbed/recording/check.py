@@ -19,10 +19,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mcap.reader import make_reader
-from mcap_ros2.reader import read_ros2_messages
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ncs_testbed.recording.reader import messages
 from ncs_testbed.recording.replay import Replayer
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.environment import claim_domain, ros_environment
@@ -95,9 +95,9 @@ def check_controller(path: Path, workdir: Path, *, rate: float = 1.0) -> Control
         Replay speed factor.
     """
     recorded = {
-        _stamp(m.ros_msg): float(m.ros_msg.effort[0])
-        for m in read_ros2_messages(str(path), topics=["/controller/command"])
-        if m.ros_msg.effort
+        _stamp(msg): float(msg.effort[0])
+        for _, _, _, _, msg in messages(path, topics=["/controller/command"])
+        if msg.effort
     }
     if not recorded:
         raise RecordingError(f"{path} holds no /controller/command to compare with")
@@ -145,7 +145,7 @@ def _near_setpoint_changes(path: Path, stamps: list[int], around: int = 50) -> s
     differs by one integral increment at most, while a changed law changes all of them.
     """
     out: set[int] = set()
-    for m in read_ros2_messages(str(path), topics=["/controller/setpoint"]):
-        k = bisect.bisect_left(stamps, m.log_time_ns)
+    for _, _, log_ns, _, _ in messages(path, topics=["/controller/setpoint"]):
+        k = bisect.bisect_left(stamps, log_ns)
         out.update(stamps[max(0, k - around) : k + around + 1])
     return out
