@@ -137,8 +137,13 @@ _TWO_PI = 2.0 * math.pi
 # [0, 1], so 8 cells keep each cell's sweep near 1/8; cells where the number of branches changes,
 # or a branch moves a lot, are bisected further.
 _F_CELLS = 8
-_MAX_DEPTH_SMOOTH = 12
+_F_CELLS_MAX = 4096
+_MAX_DEPTH_SMOOTH = 16
 _MAX_DEPTH_COUNT = 40
+# Largest deviation of φ from its chord over a cell (samples) for the cell to count as linear.
+_LINEAR_TOL = 0.05
+# Samples of the branch inside a candidate cell before brentq (to start at the first root).
+_REFINE_SAMPLES = 4
 # A root x = ν² of W counts as real when |Im x| is below this fraction of |x|. Simple real roots
 # of a well-conditioned cubic come out with an imaginary part of zero or a few ulps.
 _REAL_TOL = 1e-9
@@ -495,6 +500,8 @@ class _Crossings:
             self.p_m1 = plant.p_minus_one
             self.k_m1 = ctrl.d
         self.w_p = _abs2_in_x(self.p_hat)
+        # |λ|·h of the fastest plant mode: how much Γ0, Γ1 change with f (see _f_grid).
+        self.stiffness = float(np.max(np.abs(np.linalg.eigvals(motor.state_space().A)))) * h
 
     def _n_coefficients(self, f: float) -> tuple[float, float, float]:
         """N(z) = c·adj(zI − Φ)·(Γ0·z + Γ1) = a·z² + b·z + c, for fraction f."""
@@ -587,50 +594,79 @@ def _first_hit(
     return None
 
 
+def _f_grid(cx: _Crossings) -> np.ndarray:
+    """Base grid of f: 8 cells, or more when the plant moves a lot within one period.
+
+    Γ0 and Γ1 contain e^{A(1−f)h}, so they vary in f on the scale 1/(|λ|·h) of the plant's
+    fastest mode λ. Two cells per unit of |λ|·h resolve that (up to 4096 cells, where h is
+    hundreds of plant time constants and the sampled loop is an extreme case anyway).
+    """
+    cells = int(min(_F_CELLS_MAX, max(_F_CELLS, math.ceil(2.0 * cx.stiffness))))
+    return np.linspace(0.0, 1.0, cells + 1)
+
+
+def _smooth(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> bool:
+    """Whether one branch is nearly linear over a cell: ends a, b and midpoint m, each (ϑ, ψ)."""
+    psi_m = a[1] + _wrap(m[1] - a[1])
+    psi_b = psi_m + _wrap(b[1] - psi_m)
+    if abs(psi_m - a[1]) > math.pi / 2 or abs(psi_b - psi_m) > math.pi / 2:
+        return False
+    if abs(b[0] - a[0]) > 0.25 * max(a[0], b[0]):
+        return False
+    # φ_r of the first r that reaches φ >= 1 must be linear to 0.05 samples, so that no passage
+    # through an integer hides between the ends.
+    r = max(-1, math.ceil((m[0] - psi_m) / _TWO_PI))
+    phi_a = (a[1] + _TWO_PI * r) / a[0]
+    phi_m = (psi_m + _TWO_PI * r) / m[0]
+    phi_b = (psi_b + _TWO_PI * r) / b[0]
+    return abs(phi_m - 0.5 * (phi_a + phi_b)) <= _LINEAR_TOL
+
+
+def _match(pa: np.ndarray, pb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pair the branches at two ends of a cell; an end with more keeps the nearest ones."""
+    if len(pa) == len(pb):
+        return pa, pb
+    # A branch is born or dies inside a cell narrower than 2^-40: it is matched to the nearest
+    # one that survives, and the unmatched end is dropped.
+    short, long_ = (pa, pb) if len(pa) < len(pb) else (pb, pa)
+    long_ = long_[[int(np.argmin(np.abs(long_[:, 0] - p[0]))) for p in short]]
+    return (short, long_) if short is pa else (long_, short)
+
+
 def _complex_candidates(cx: _Crossings, n_cap: float) -> list[_Candidate]:
-    """Grid f, bisect where branches change, and list each branch's integer passages."""
-    fs = np.linspace(0.0, 1.0, _F_CELLS + 1)
+    """Grid f, bisect where branches change or bend, and list each branch's integer passages."""
+    fs = _f_grid(cx)
     pts = [cx.points(float(f)) for f in fs]
-    stack = [(float(fs[j]), pts[j], float(fs[j + 1]), pts[j + 1], 0) for j in range(_F_CELLS)]
+    stack = [(float(fs[j]), pts[j], float(fs[j + 1]), pts[j + 1], 0) for j in range(fs.size - 1)]
     out: list[_Candidate] = []
     while stack:
         fa, pa, fb, pb, depth = stack.pop()
-        same = len(pa) == len(pb)
-        smooth = same and all(
-            abs(b[0] - a[0]) <= 0.25 * max(a[0], b[0]) and abs(_wrap(b[1] - a[1])) <= math.pi / 2
-            for a, b in zip(pa, pb, strict=True)
-        )
-        limit = _MAX_DEPTH_COUNT if not same else _MAX_DEPTH_SMOOTH
-        if not smooth and depth < limit:
-            fm = 0.5 * (fa + fb)
-            pm = cx.points(fm)
+        fm = 0.5 * (fa + fb)
+        pm = cx.points(fm)
+        same = len(pa) == len(pm) == len(pb)
+        smooth = same and all(_smooth(a, m, b) for a, m, b in zip(pa, pm, pb, strict=True))
+        if not smooth and depth < (_MAX_DEPTH_SMOOTH if same else _MAX_DEPTH_COUNT):
             stack.append((fa, pa, fm, pm, depth + 1))
             stack.append((fm, pm, fb, pb, depth + 1))
             continue
-        if not same:
-            # A branch is born or dies inside a cell narrower than 2^-40: it is matched to the
-            # nearest one that survives, and the unmatched end is dropped.
-            short, long_ = (pa, pb) if len(pa) < len(pb) else (pb, pa)
-            idx = [int(np.argmin(np.abs(long_[:, 0] - p[0]))) for p in short]
-            long_ = long_[idx]
-            pa, pb = (short, long_) if short is pa else (long_, short)
-        for a, b in zip(pa, pb, strict=True):
-            pb_un = a[1] + _wrap(b[1] - a[1])  # ψ continuous over the cell
-            cand = _first_hit(fa, fb, a[0], b[0], a[1], pb_un, n_cap)
-            if cand is not None:
-                out.append(cand)
+        for f0, p0, f1, p1 in ((fa, pa, fm, pm), (fm, pm, fb, pb)):
+            for a, b in zip(*_match(p0, p1), strict=True):
+                pb_un = a[1] + _wrap(b[1] - a[1])  # ψ continuous over the cell
+                cand = _first_hit(f0, f1, a[0], b[0], a[1], pb_un, n_cap)
+                if cand is not None:
+                    out.append(cand)
     return out
 
 
 def _refine(cx: _Crossings, c: _Candidate) -> tuple[float, float]:
-    """Solve φ_r(f) = n in the cell by brentq; return (τ (s), ϑ (rad))."""
+    """Solve φ_r(f) = n at its first root in the cell by brentq; return (τ (s), ϑ (rad))."""
 
     def branch(f: float) -> tuple[float, float]:
         t = (f - c.fa) / (c.fb - c.fa) if c.fb > c.fa else 0.0
         theta_lin = c.theta_a + t * (c.theta_b - c.theta_a)
         psi_lin = c.psi_a + t * (c.psi_b - c.psi_a)
         pts = cx.points(f)
-        if len(pts) == 0:  # the branch vanished inside the cell (see _complex_candidates)
+        if len(pts) == 0:  # the branch vanished inside the cell (see _match)
             return theta_lin, psi_lin
         k = int(np.argmin(np.abs(pts[:, 0] - theta_lin)))
         return float(pts[k, 0]), psi_lin + _wrap(float(pts[k, 1]) - psi_lin)
@@ -639,24 +675,31 @@ def _refine(cx: _Crossings, c: _Candidate) -> tuple[float, float]:
         theta, psi = branch(f)
         return (psi + _TWO_PI * c.r) / theta - c.n
 
-    ga, gb = g(c.fa), g(c.fb)
-    if ga == 0.0:
-        f = c.fa
-    elif gb == 0.0:
-        f = c.fb
-    elif ga * gb > 0.0:
+    # A few interior samples, so that brentq starts from the first sign change in the cell.
+    fs = np.linspace(c.fa, c.fb, _REFINE_SAMPLES + 1)
+    gs = [g(float(f)) for f in fs]
+    f_root = None
+    for j in range(fs.size - 1):
+        if gs[j] == 0.0:
+            f_root = float(fs[j])
+            break
+        if gs[j] * gs[j + 1] < 0.0:
+            f_root = scipy.optimize.brentq(
+                g, fs[j], fs[j + 1], xtol=1e-15, rtol=4.0 * _EPS, maxiter=200
+            )
+            break
+    if f_root is None:
         # The passage seen on the coarse data is not bracketed by the exact branch (a branch
-        # that ends in the cell): take the end nearer the integer.
-        f = c.fa if abs(ga) < abs(gb) else c.fb
-    else:
-        f = scipy.optimize.brentq(g, c.fa, c.fb, xtol=1e-15, rtol=4.0 * _EPS, maxiter=200)
-    theta, _ = branch(f)
-    return (c.n - 1 + f) * cx.h, theta
+        # that ends in the cell): take the sample nearest the integer.
+        f_root = float(fs[int(np.argmin(np.abs(gs)))])
+    theta, _ = branch(f_root)
+    return (c.n - 1 + f_root) * cx.h, theta
 
 
 def _minus_one_crossings(cx: _Crossings, n_cap: float) -> list[tuple[float, float]]:
     """Real roots through z = −1: Q_f(−1)/P(−1) = ∓1, at the first n of the right parity."""
-    fs = np.linspace(0.0, 1.0, 2 * _F_CELLS + 1)
+    fs = _f_grid(cx)
+    fs = np.linspace(0.0, 1.0, 2 * (fs.size - 1) + 1)
     s = np.array([cx.minus_one_ratio(float(f)) for f in fs])
     out = []
     for target, n in ((1.0, 1), (-1.0, 2)):  # s = 1 needs n odd, s = −1 needs n even
@@ -707,7 +750,9 @@ def _scan(motor: DCMotorParams, ctrl: _Controller, tau_max: float) -> tuple[floa
         k = int(np.argmax(np.abs(ev)))
         return float(abs(ev[k])), complex(ev[k])
 
-    step = ctrl.h / _SCAN_PER_PERIOD
+    # A few points per period, more when the plant moves a lot within one (as for _f_grid).
+    stiffness = float(np.max(np.abs(np.linalg.eigvals(motor.state_space().A)))) * ctrl.h
+    step = ctrl.h / max(_SCAN_PER_PERIOD, math.ceil(2.0 * _SCAN_PER_PERIOD * stiffness))
     count = max(1, math.ceil(tau_max / step))
     prev = 0.0
     for i in range(1, count + 1):
