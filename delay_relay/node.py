@@ -47,8 +47,9 @@ from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
 from delay_relay.channel import ORDER_POLICIES, Channel
-from delay_relay.loss import LOSS_KINDS, make_loss_model
-from delay_relay.models import DELAY_KINDS, ChannelConfigError, make_delay_model
+from delay_relay.loss import LOSS_KINDS
+from delay_relay.models import DELAY_KINDS, ChannelConfigError
+from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
 
 # What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
 _STARTUP_ERRORS = (
@@ -109,41 +110,6 @@ def _descriptor(default: Any, text: str, bounds: tuple[float, float] | None) -> 
     return d
 
 
-def build_delay_model(p: dict[str, Any]):
-    """The delay model that the relay parameters describe (raises ChannelConfigError)."""
-    kind = p["delay_model"]
-    args = {
-        "constant": {"delay": p["delay"]},
-        "uniform": {"low": p["delay_low"], "high": p["delay_high"]},
-        "normal": {"mean": p["delay_mean"], "std": p["delay_std"], "minimum": p["delay_min"]},
-        "shifted_exponential": {"minimum": p["delay_min"], "mean": p["delay_mean"]},
-        "trace": {"path": p["trace_file"]},
-    }
-    if kind not in args:
-        raise ChannelConfigError(
-            f"delay_model must be one of {', '.join(DELAY_KINDS)}, got {kind!r}"
-        )
-    return make_delay_model(kind, **args[kind])
-
-
-def build_loss_model(p: dict[str, Any]):
-    """The loss model that the relay parameters describe (raises ChannelConfigError)."""
-    kind = p["loss_model"]
-    args = {
-        "none": {},
-        "bernoulli": {"p": p["loss_p"]},
-        "gilbert_elliott": {
-            "p_good_to_bad": p["ge_p_good_to_bad"],
-            "p_bad_to_good": p["ge_p_bad_to_good"],
-            "loss_in_good": p["ge_loss_good"],
-            "loss_in_bad": p["ge_loss_bad"],
-        },
-    }
-    if kind not in args:
-        raise ChannelConfigError(f"loss_model must be one of {', '.join(LOSS_KINDS)}, got {kind!r}")
-    return make_loss_model(kind, **args[kind])
-
-
 def _message_class(type_name: str):
     """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not available here)."""
     parts = type_name.split("/")
@@ -181,8 +147,8 @@ class DelayRelayNode(Node):
         p = self._values()
         self._lock = threading.Lock()
         self._channel = Channel(
-            build_delay_model(p),
-            build_loss_model(p),
+            delay_model_from_parameters(p),
+            loss_model_from_parameters(p),
             order=p["order"],
             max_in_flight=p["max_in_flight"],
             seed=p["seed"],
@@ -212,8 +178,8 @@ class DelayRelayNode(Node):
         """Build the models the new values describe; refuse with the channel's reason."""
         p = self._values({q.name: q.value for q in params})
         try:
-            build_delay_model(p)
-            build_loss_model(p)
+            delay_model_from_parameters(p)
+            loss_model_from_parameters(p)
             if p["order"] not in ORDER_POLICIES:
                 raise ChannelConfigError(
                     f"order must be one of {', '.join(ORDER_POLICIES)}, got {p['order']!r}"
@@ -242,7 +208,7 @@ class DelayRelayNode(Node):
                 "delay_min",
                 "trace_file",
             }:
-                self._channel.set_delay_model(build_delay_model(p))
+                self._channel.set_delay_model(delay_model_from_parameters(p))
             if names & {
                 "loss_model",
                 "loss_p",
@@ -251,7 +217,7 @@ class DelayRelayNode(Node):
                 "ge_loss_good",
                 "ge_loss_bad",
             }:
-                self._channel.set_loss_model(build_loss_model(p))
+                self._channel.set_loss_model(loss_model_from_parameters(p))
             if "order" in names:
                 self._channel.set_order(p["order"])
             if "max_in_flight" in names:

@@ -22,8 +22,9 @@ from pathlib import Path
 from typing import Any
 
 from dc_motor_sim.presets import get_motor
-from delay_relay.loss import make_loss_model
-from delay_relay.models import ChannelConfigError, make_delay_model
+from delay_relay.loss import LossModel
+from delay_relay.models import ChannelConfigError, DelayModel
+from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.ros.processes import ProcessGroup
@@ -81,35 +82,13 @@ class RelaySpec:
         if self.order not in ("fifo", "reorder", "drop_stale"):
             raise SpecError(f"{name} relay: order must be fifo, reorder or drop_stale")
 
-    def delay_model_object(self):
-        """The delay model (for validation and for the mean delay)."""
-        kind = self.delay_model
-        args = {
-            "constant": {"delay": self.delay},
-            "uniform": {"low": self.delay_low, "high": self.delay_high},
-            "normal": {"mean": self.delay_mean, "std": self.delay_std, "minimum": self.delay_min},
-            "shifted_exponential": {"minimum": self.delay_min, "mean": self.delay_mean},
-            "trace": {"path": self.trace_file},
-        }
-        if kind not in args:
-            raise ChannelConfigError(f"unknown delay model {kind!r}")
-        return make_delay_model(kind, **args[kind])
+    def delay_model_object(self) -> DelayModel:
+        """The delay model, built exactly as the relay node builds it."""
+        return delay_model_from_parameters(self.__dict__)
 
-    def loss_model_object(self):
-        """The loss model (for validation)."""
-        args = {
-            "none": {},
-            "bernoulli": {"p": self.loss_p},
-            "gilbert_elliott": {
-                "p_good_to_bad": self.ge_p_good_to_bad,
-                "p_bad_to_good": self.ge_p_bad_to_good,
-                "loss_in_good": self.ge_loss_good,
-                "loss_in_bad": self.ge_loss_bad,
-            },
-        }
-        if self.loss_model not in args:
-            raise ChannelConfigError(f"unknown loss model {self.loss_model!r}")
-        return make_loss_model(self.loss_model, **args[self.loss_model])
+    def loss_model_object(self) -> LossModel:
+        """The loss model, built exactly as the relay node builds it."""
+        return loss_model_from_parameters(self.__dict__)
 
     def ros_args(self) -> list[str]:
         """``-p name:=value`` for every field."""
