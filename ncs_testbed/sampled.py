@@ -74,13 +74,27 @@ is on the unit circle, z = e^{jϑ}:
 For each crossing branch ϑ(f), φ_r(f) = (ψ_f + 2πr)/ϑ is a "virtual delay" in samples, and a
 root is on the unit circle at τ = (n − 1 + f)·h exactly when φ_r(f) = n. Since Q_1 = Q_0/z,
 φ_r(1) = φ_r(0) − 1: over each segment φ sweeps one unit, so each branch typically gives one
-crossing, found by a coarse grid in f (refined where the branches change) and brentq in f. Real
-roots through z = −1 satisfy (−1)^n·P(−1) + Q_f(−1) = 0 and are found separately (z = 1 is never a
-root: Q_f(1) ≠ 0 = P(1) with an integrator, and 1 + Kp·G(0) > 0 without). The cost does not grow
-with d (about 2 ms whatever h), whereas one eigenvalue computation of M costs 0.5 ms at d = 47 and
-60 ms at d = 400. ``method="scan"`` is the direct definition instead (ρ(M) on a grid of a few
-points per sample period, then brentq on ρ − 1): slow, kept as the reference that the crossing
-method is tested against.
+crossing per r, and only the first r that gives φ >= 1 matters for the margin. Real roots through
+z = −1 satisfy (−1)^n·P(−1) + Q_f(−1) = 0 and are found separately (z = 1 is never a root:
+Q_f(1) ≠ 0 = P(1) with an integrator, and 1 + Kp·G(0) > 0 without).
+
+Resolution. The branches are evaluated on a grid of f with 8 cells, or 2·|λ|·h cells when the
+plant's fastest mode λ changes a lot within one period (Γ0 and Γ1 contain e^{A(1−f)h}), up to
+4096. A cell is bisected (up to 16 times, 40 where the number of branches changes) until each
+branch that may hold the first crossing is within 0.05 samples of its chord; the parabola
+through each leaf cell's three points then bounds φ, so that a shallow dip through an integer
+(a window of instability narrower than a cell) is refined too, by brentq from the first sign
+change. A window narrower than this resolves, or a tangential touch of the unit circle, can be
+missed. The crossing method was compared with the scan on about 23 000 random motors, gains,
+integrators and periods (h from τ*/25 to 3·τ*, |λ|·h <= 20): they agree to 1e-6 relative (mostly
+1e-12) except in three cases, all failures of the scan: two nearly degenerate loops
+(ρ(0) = 1 − 1e-9), where the crossing result matches the O(h²) asymptotics below and the scan's
+does not, and one window of instability narrower than the scan's step.
+
+Cost. A few ms whatever h and d (the work does not grow with d), whereas one eigenvalue
+computation of M costs 0.5 ms at d = 47 and 60 ms at d = 400. ``method="scan"`` is the direct
+definition instead (ρ(M) at max(4, 8·|λ|·h) points per period, then brentq on ρ − 1): slow, and
+kept as the reference that the crossing method is tested against.
 
 Small-h behaviour
 -----------------
@@ -90,7 +104,9 @@ Bernoulli expansion 1/(1 − e^{−x}) = 1/x + 1/2 + O(x), the backward form Kp 
 Kp + Ki·h/2 + Ki/s + O(h²) at z = e^{sh}, forward is Kp − Ki·h/2 + Ki/s, and tustin is
 Kp + Ki/s + O(h²). So τ*_h = τ*(Kp_eff, Ki) − h/2 + O(h²), and the gap τ* − τ*_h is h/2·(1 − Ki·
 ∂τ*/∂Kp) for backward, h/2·(1 + Ki·∂τ*/∂Kp) for forward and h/2 for tustin. For the Ayasun loop
-at Kp = 0.3, Ki = 1 (∂τ*/∂Kp ≈ −0.135 s per V·s/rad) that is 1.135·h/2, 0.865·h/2 and h/2.
+at Kp = 0.3, Ki = 1 (∂τ*/∂Kp ≈ −0.135 s per V·s/rad) that is 1.135·h/2, 0.865·h/2 and h/2;
+the residual τ*_h − (τ*(Kp_eff) − h/2) measures 1.08·h²/s for all three forms (h = 4 ms …
+0.125 ms), and ω at the onset is ω_c(Kp_eff)·(1 − 11.7·h²/s²).
 """
 
 from __future__ import annotations
@@ -147,9 +163,11 @@ _REFINE_SAMPLES = 4
 # A root x = ν² of W counts as real when |Im x| is below this fraction of |x|. Simple real roots
 # of a well-conditioned cubic come out with an imaginary part of zero or a few ulps.
 _REAL_TOL = 1e-9
-# Branch indices r to try per chunk, and the largest |r| searched when no bound is given.
+_NEWTON_STEPS = 3
+# Branch indices r scanned per block, and the largest r searched (when a branch never passes an
+# integer below it, the delay margin is beyond about _R_LIMIT oscillation periods: inf).
 _R_CHUNK = 64
-_R_LIMIT = 1_000_000
+_R_LIMIT = 100_000
 # Scan method: points per sample period, and the default range when τ* is not finite.
 _SCAN_PER_PERIOD = 4
 _SCAN_DEFAULT_PERIODS = 200
@@ -454,8 +472,13 @@ def initial_state(
     """
     ctrl = _controller(kp, ki, integrator, h)
     d, _ = split_delay(tau, ctrl.h)
-    omega0, current0 = (_real("x0", v) for v in x0)
+    try:
+        omega0, current0 = (_real("x0", v) for v in x0)
+    except (TypeError, ValueError) as exc:  # not a pair of numbers (MarginError is a ValueError)
+        raise MarginError(f"x0 must be (ω rad/s, i_a A), finite, got {x0!r}") from exc
     i0 = _real("integral0 (V)", integral0)
+    if not (math.isfinite(omega0) and math.isfinite(current0) and math.isfinite(i0)):
+        raise MarginError(f"x0 and integral0 must be finite, got {x0!r}, {integral0!r}")
     nz = 1 if ctrl.has_state else 0
     if not nz and i0 != 0.0:
         raise MarginError("with ki = 0 the initial integral must be 0 (a constant offset)")
@@ -500,6 +523,7 @@ class _Crossings:
             self.p_m1 = plant.p_minus_one
             self.k_m1 = ctrl.d
         self.w_p = _abs2_in_x(self.p_hat)
+        self._points: dict[float, np.ndarray] = {}
         # |λ|·h of the fastest plant mode: how much Γ0, Γ1 change with f (see _f_grid).
         self.stiffness = float(np.max(np.abs(np.linalg.eigvals(motor.state_space().A)))) * h
 
@@ -524,6 +548,12 @@ class _Crossings:
 
     def points(self, f: float) -> np.ndarray:
         """(ϑ, ψ) of every unit-circle point of |P| = |Q_f|, ascending ϑ in (0, π); shape (k, 2)."""
+        cached = self._points.get(f)
+        if cached is None:
+            cached = self._points[f] = self._compute_points(f)
+        return cached
+
+    def _compute_points(self, f: float) -> np.ndarray:
         q = self.q_hat(f)
         w = self.w_p.copy()
         wq = _abs2_in_x(q)
@@ -532,15 +562,43 @@ class _Crossings:
         if w.size < 2:
             return np.empty((0, 2))
         roots = npoly.polyroots(w)
-        x = roots.real[(np.abs(roots.imag) <= _REAL_TOL * np.abs(roots)) & (roots.real > 0.0)]
-        if x.size == 0:
+        real = (np.abs(roots.imag) <= _REAL_TOL * np.abs(roots)) & (roots.real > 0.0)
+        if not real.any():
             return np.empty((0, 2))
-        nu = np.sqrt(np.sort(x))
-        theta = 2.0 * np.arctan(nu * (self.h / 2.0))
-        s = 1j * nu
-        ratio = -npoly.polyval(s, q) / npoly.polyval(s, self.p_hat)
-        psi = np.mod(np.angle(ratio), _TWO_PI)
-        return np.column_stack((theta, psi))
+        # The eigenvalue solver gives each root to about eps times the largest one; Newton on
+        # W itself makes a small root (a slow mode) accurate to its own size as well. (Scalar
+        # Horner: the polynomials have at most 4 coefficients.)
+        wc = w[::-1].tolist()
+        dc = [c * k for c, k in zip(wc[:-1], range(len(wc) - 1, 0, -1), strict=True)]
+        out = []
+        pc = self.p_hat[::-1].tolist()
+        qc = q[::-1].tolist()
+        h = self.h
+        for x in sorted(roots.real[real].tolist()):
+            for _ in range(_NEWTON_STEPS):
+                value = slope = 0.0
+                for c in wc:
+                    value = value * x + c
+                for c in dc:
+                    slope = slope * x + c
+                if slope == 0.0:
+                    break
+                step = value / slope
+                if not abs(step) < 0.1 * x:
+                    break
+                x -= step
+            nu = math.sqrt(x)
+            s_ = 1j * nu
+            pv = qv = 0j
+            for c in pc:
+                pv = pv * s_ + c
+            for c in qc:
+                qv = qv * s_ + c
+            ratio = -qv / pv
+            out.append(
+                (2.0 * math.atan(nu * h / 2.0), math.atan2(ratio.imag, ratio.real) % _TWO_PI)
+            )
+        return np.array(out)
 
     def minus_one_ratio(self, f: float) -> float:
         """Q_f(−1)/P(−1): z = −1 is a root iff this is −(−1)^n."""
@@ -549,49 +607,105 @@ class _Crossings:
 
 
 @dataclass(frozen=True)
+class _Cell:
+    """One branch over a leaf cell [fa, fb]: (ϑ, ψ) at fa, the midpoint and fb, ψ continuous."""
+
+    fa: float
+    fb: float
+    theta: tuple[float, float, float]
+    psi: tuple[float, float, float]
+
+    def interpolate(self, f: float) -> tuple[float, float]:
+        """(ϑ, ψ) at f by the parabola through the three points."""
+        t = (f - self.fa) / (self.fb - self.fa) if self.fb > self.fa else 0.0
+        return _parabola(self.theta, t), _parabola(self.psi, t)
+
+
+@dataclass(frozen=True)
 class _Candidate:
-    """A cell [fa, fb] in which branch φ_r passes the integer n (τ in [(n−1+fa)h, (n−1+fb)h])."""
+    """A cell in which branch φ_r may pass the integer n (τ/h in [n − 1 + fa, n − 1 + fb])."""
 
     n: int
     r: int
-    fa: float
-    fb: float
-    theta_a: float
-    theta_b: float
-    psi_a: float
-    psi_b: float
+    cell: _Cell
 
     @property
     def lower(self) -> float:
         """Lower bound of τ/h in this cell."""
-        return self.n - 1 + self.fa
+        return self.n - 1 + self.cell.fa
 
 
 def _wrap(x: float) -> float:
-    """X reduced to (−π, π]."""
+    """Reduce the angle x (rad) to (−π, π]."""
     return x - _TWO_PI * math.floor((x + math.pi) / _TWO_PI)
 
 
-def _first_hit(
-    fa: float, fb: float, ta: float, tb: float, pa: float, pb: float, n_cap: float
-) -> _Candidate | None:
-    """The smallest n >= 1 passed by φ_r = (ψ + 2πr)/ϑ over the cell, over r (or None)."""
-    r0 = -1  # ψ_b may have been unwrapped above 2π, so r = −1 can still give φ > 0
+def _parabola(y: tuple[float, float, float], t: float) -> float:
+    """The parabola through (0, y0), (1/2, y1), (1, y2), at t."""
+    c1 = -3.0 * y[0] + 4.0 * y[1] - y[2]
+    c2 = 2.0 * y[0] - 4.0 * y[1] + 2.0 * y[2]
+    return y[0] + t * (c1 + t * c2)
+
+
+def _phi_range(
+    pa: np.ndarray,
+    pm: np.ndarray,
+    pb: np.ndarray,
+    ta: np.ndarray,
+    tm: np.ndarray,
+    tb: np.ndarray,
+    r: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) of φ_r over each cell from its parabola through the three points.
+
+    The range is widened by half the parabola's bow (plus 0.02 samples) to allow for the model's
+    error, so that a shallow dip of φ through an integer between the points is not missed; a
+    false alarm only costs one refinement that finds no root.
+    """
+    ya = (pa + _TWO_PI * r) / ta
+    ym = (pm + _TWO_PI * r) / tm
+    yb = (pb + _TWO_PI * r) / tb
+    c1 = -3.0 * ya + 4.0 * ym - yb
+    c2 = 2.0 * ya - 4.0 * ym + 2.0 * yb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tv = np.where(c2 != 0.0, -c1 / (2.0 * c2), -1.0)
+    inside = (tv > 0.0) & (tv < 1.0)
+    yv = np.where(inside, ya + tv * (c1 + tv * c2), ya)
+    margin = 0.02 + 0.5 * np.abs(ym - 0.5 * (ya + yb))
+    lo = np.minimum(np.minimum(ya, yb), yv) - margin
+    hi = np.maximum(np.maximum(ya, yb), yv) + margin
+    return lo, hi
+
+
+def _passages(cells: list[_Cell], n_cap: float) -> list[_Candidate]:
+    """Every (cell, r, n) where φ_r = (ψ + 2πr)/ϑ may pass an integer n >= 1 that may be first.
+
+    The branch index r is scanned in blocks for all cells at once; φ_r grows by 2π/ϑ >= 2 per
+    step of r, so the scan stops as soon as every cell's φ is beyond the smallest n found.
+    """
+    if not cells:
+        return []
+    th = np.array([c.theta for c in cells])
+    ps = np.array([c.psi for c in cells])
+    ta, tm, tb = (th[:, k, None] for k in range(3))
+    pa, pm, pb = (ps[:, k, None] for k in range(3))
+    out: list[_Candidate] = []
+    best = n_cap
+    r0 = -1  # ψ may have been unwrapped above 2π, so r = −1 can still give φ > 0
     while r0 <= _R_LIMIT:
-        r = np.arange(r0, r0 + _R_CHUNK, dtype=float)
-        phi_a = (pa + _TWO_PI * r) / ta
-        phi_b = (pb + _TWO_PI * r) / tb
-        lo = np.minimum(phi_a, phi_b)
-        hi = np.maximum(phi_a, phi_b)
+        r = np.arange(r0, r0 + _R_CHUNK, dtype=float)[None, :]
+        lo, hi = _phi_range(pa, pm, pb, ta, tm, tb, r)
         n = np.maximum(1.0, np.ceil(lo))
-        hit = (n <= hi) & (n <= n_cap)
-        if hit.any():
-            k = int(np.argmax(hit))
-            return _Candidate(int(n[k]), int(r[k]), fa, fb, ta, tb, pa, pb)
-        if lo[-1] > n_cap:
-            return None
+        hit = (n <= hi) & (n <= best)
+        for i, j in zip(*np.nonzero(hit), strict=True):
+            out.append(_Candidate(int(n[i, j]), int(r[0, j]), cells[i]))
+        if out:
+            # A candidate may turn out empty, so keep those up to one beyond the smallest n.
+            best = min(best, min(c.n for c in out) + 1)
+        if np.all(lo[:, -1] > best):
+            break
         r0 += _R_CHUNK
-    return None
+    return [c for c in out if c.n <= best]
 
 
 def _f_grid(cx: _Crossings) -> np.ndarray:
@@ -605,7 +719,27 @@ def _f_grid(cx: _Crossings) -> np.ndarray:
     return np.linspace(0.0, 1.0, cells + 1)
 
 
-def _smooth(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> bool:
+def _first_phi(p: np.ndarray) -> np.ndarray:
+    """φ_r = (ψ + 2πr)/ϑ of each branch for the first r that gives φ >= 1."""
+    r = np.maximum(-1.0, np.ceil((p[:, 0] - p[:, 1]) / _TWO_PI))
+    return (p[:, 1] + _TWO_PI * r) / p[:, 0]
+
+
+def _n_hint(pts: list[np.ndarray]) -> float:
+    """An n by which the first crossing has surely happened, from the base grid (or inf).
+
+    A branch that exists over all of [0, 1] sweeps its φ down by one unit over the segment, so it
+    passes an integer n <= max_f φ_{r*}(f) + 1. Branches whose φ stays beyond the smallest such
+    bound cannot hold the first crossing, and need no refinement.
+    """
+    counts = {len(p) for p in pts}
+    if len(counts) != 1 or 0 in counts:
+        return math.inf
+    phi = np.array([_first_phi(p) for p in pts])  # (grid points, branches), ascending ϑ
+    return float(np.min(np.max(phi, axis=0))) + 1.0
+
+
+def _smooth(a: np.ndarray, m: np.ndarray, b: np.ndarray, n_hint: float) -> bool:
     """Whether one branch is nearly linear over a cell: ends a, b and midpoint m, each (ϑ, ψ)."""
     psi_m = a[1] + _wrap(m[1] - a[1])
     psi_b = psi_m + _wrap(b[1] - psi_m)
@@ -613,12 +747,14 @@ def _smooth(a: np.ndarray, m: np.ndarray, b: np.ndarray) -> bool:
         return False
     if abs(b[0] - a[0]) > 0.25 * max(a[0], b[0]):
         return False
-    # φ_r of the first r that reaches φ >= 1 must be linear to 0.05 samples, so that no passage
-    # through an integer hides between the ends.
+    # φ_r of the first r that reaches φ >= 1 must be close to its chord (0.05 samples), so that
+    # the parabola through the three points models it well (see _phi_range).
     r = max(-1, math.ceil((m[0] - psi_m) / _TWO_PI))
     phi_a = (a[1] + _TWO_PI * r) / a[0]
     phi_m = (psi_m + _TWO_PI * r) / m[0]
     phi_b = (psi_b + _TWO_PI * r) / b[0]
+    if min(phi_a, phi_m, phi_b) > n_hint + 1.0:
+        return True  # beyond the first crossing: its shape does not matter
     return abs(phi_m - 0.5 * (phi_a + phi_b)) <= _LINEAR_TOL
 
 
@@ -633,53 +769,73 @@ def _match(pa: np.ndarray, pb: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return (short, long_) if short is pa else (long_, short)
 
 
+def _cell(fa: float, fb: float, a: np.ndarray, m: np.ndarray | None, b: np.ndarray) -> _Cell:
+    """A leaf cell of one branch, ψ unwrapped along it (m None: no matched midpoint, linear)."""
+    if m is None:
+        m = 0.5 * (a + b)
+        m[1] = a[1] + 0.5 * _wrap(b[1] - a[1])
+    psi_m = a[1] + _wrap(m[1] - a[1])
+    psi_b = psi_m + _wrap(b[1] - psi_m)
+    return _Cell(fa, fb, (float(a[0]), float(m[0]), float(b[0])), (float(a[1]), psi_m, psi_b))
+
+
 def _complex_candidates(cx: _Crossings, n_cap: float) -> list[_Candidate]:
     """Grid f, bisect where branches change or bend, and list each branch's integer passages."""
     fs = _f_grid(cx)
     pts = [cx.points(float(f)) for f in fs]
+    n_hint = _n_hint(pts)
     stack = [(float(fs[j]), pts[j], float(fs[j + 1]), pts[j + 1], 0) for j in range(fs.size - 1)]
-    out: list[_Candidate] = []
+    cells: list[_Cell] = []
     while stack:
         fa, pa, fb, pb, depth = stack.pop()
         fm = 0.5 * (fa + fb)
         pm = cx.points(fm)
         same = len(pa) == len(pm) == len(pb)
-        smooth = same and all(_smooth(a, m, b) for a, m, b in zip(pa, pm, pb, strict=True))
+        smooth = same and all(_smooth(a, m, b, n_hint) for a, m, b in zip(pa, pm, pb, strict=True))
         if not smooth and depth < (_MAX_DEPTH_SMOOTH if same else _MAX_DEPTH_COUNT):
             stack.append((fa, pa, fm, pm, depth + 1))
             stack.append((fm, pm, fb, pb, depth + 1))
             continue
-        for f0, p0, f1, p1 in ((fa, pa, fm, pm), (fm, pm, fb, pb)):
-            for a, b in zip(*_match(p0, p1), strict=True):
-                pb_un = a[1] + _wrap(b[1] - a[1])  # ψ continuous over the cell
-                cand = _first_hit(f0, f1, a[0], b[0], a[1], pb_un, n_cap)
-                if cand is not None:
-                    out.append(cand)
-    return out
+        if same:
+            cells.extend(_cell(fa, fb, a, m, b) for a, m, b in zip(pa, pm, pb, strict=True))
+        else:
+            cells.extend(_cell(fa, fb, a, None, b) for a, b in zip(*_match(pa, pb), strict=True))
+    return _passages(cells, min(n_cap, n_hint + 1.0))
 
 
-def _refine(cx: _Crossings, c: _Candidate) -> tuple[float, float]:
-    """Solve φ_r(f) = n at its first root in the cell by brentq; return (τ (s), ϑ (rad))."""
+def _refine(cx: _Crossings, c: _Candidate) -> tuple[float, float] | None:
+    """The first root of φ_r(f) = n in the cell, by brentq: (τ (s), ϑ (rad)), or None."""
+    cell = c.cell
 
     def branch(f: float) -> tuple[float, float]:
-        t = (f - c.fa) / (c.fb - c.fa) if c.fb > c.fa else 0.0
-        theta_lin = c.theta_a + t * (c.theta_b - c.theta_a)
-        psi_lin = c.psi_a + t * (c.psi_b - c.psi_a)
+        theta_i, psi_i = cell.interpolate(f)
         pts = cx.points(f)
         if len(pts) == 0:  # the branch vanished inside the cell (see _match)
-            return theta_lin, psi_lin
-        k = int(np.argmin(np.abs(pts[:, 0] - theta_lin)))
-        return float(pts[k, 0]), psi_lin + _wrap(float(pts[k, 1]) - psi_lin)
+            return theta_i, psi_i
+        k = int(np.argmin(np.abs(pts[:, 0] - theta_i)))
+        return float(pts[k, 0]), psi_i + _wrap(float(pts[k, 1]) - psi_i)
 
     def g(f: float) -> float:
         theta, psi = branch(f)
         return (psi + _TWO_PI * c.r) / theta - c.n
 
-    # A few interior samples, so that brentq starts from the first sign change in the cell.
-    fs = np.linspace(c.fa, c.fb, _REFINE_SAMPLES + 1)
+    fs = list(np.linspace(cell.fa, cell.fb, _REFINE_SAMPLES + 1))
     gs = [g(float(f)) for f in fs]
-    f_root = None
-    for j in range(fs.size - 1):
+    # If the end values are on the same side of n, look for a dip through n at the extremum.
+    if gs[0] * gs[-1] > 0.0 and all(x * gs[0] > 0.0 for x in gs):
+        sign = 1.0 if gs[0] > 0.0 else -1.0
+        ext = scipy.optimize.minimize_scalar(
+            lambda f: sign * g(f),
+            bounds=(cell.fa, cell.fb),
+            method="bounded",
+            options={"xatol": 1e-12 * max(1.0, cell.fb)},
+        )
+        if sign * ext.fun >= 0.0:
+            return None  # φ stays on one side of n: a false alarm of _phi_range
+        k = int(np.searchsorted(fs, ext.x))
+        fs.insert(k, float(ext.x))
+        gs.insert(k, float(ext.fun) * sign)
+    for j in range(len(fs) - 1):
         if gs[j] == 0.0:
             f_root = float(fs[j])
             break
@@ -688,10 +844,10 @@ def _refine(cx: _Crossings, c: _Candidate) -> tuple[float, float]:
                 g, fs[j], fs[j + 1], xtol=1e-15, rtol=4.0 * _EPS, maxiter=200
             )
             break
-    if f_root is None:
-        # The passage seen on the coarse data is not bracketed by the exact branch (a branch
-        # that ends in the cell): take the sample nearest the integer.
-        f_root = float(fs[int(np.argmin(np.abs(gs)))])
+    else:
+        if gs[-1] != 0.0:
+            return None
+        f_root = float(fs[-1])
     theta, _ = branch(f_root)
     return (c.n - 1 + f_root) * cx.h, theta
 
@@ -730,9 +886,9 @@ def _first_crossing(cx: _Crossings, tau_max: float) -> tuple[float, float]:
     for c in sorted(_complex_candidates(cx, n_cap), key=lambda c: c.lower):
         if c.lower * cx.h > best[0]:
             break  # every later candidate starts beyond the best crossing found
-        tau, theta = _refine(cx, c)
-        if tau < best[0]:
-            best = (tau, theta)
+        found_c = _refine(cx, c)
+        if found_c is not None and found_c[0] < best[0]:
+            best = found_c
     if best[0] > tau_max:
         return math.inf, math.nan
     return best
