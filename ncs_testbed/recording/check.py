@@ -13,6 +13,7 @@ from __future__ import annotations
 import bisect
 import json
 import math
+import statistics
 import threading
 import time
 from dataclasses import dataclass
@@ -51,6 +52,13 @@ class ControllerCheck:
     max_abs_difference_outside_steps : float
         Largest difference over the commands more than 50 samples away from a setpoint
         change, V (see :func:`_near_setpoint_changes`).
+    offset_outside_steps : float
+        Median of u_live − u_recorded over those commands, V. If the step landed m samples
+        apart in the run and the replay, the integral state differs by m·Ki·h·Δr for ever:
+        a constant offset, not a change of the law.
+    spread_outside_steps : float
+        Largest deviation of u_live − u_recorded from that offset, V: rounding level for an
+        unchanged law, while a changed law makes the difference vary.
     """
 
     recorded: int
@@ -58,6 +66,8 @@ class ControllerCheck:
     max_abs_difference: float
     max_rel_difference: float
     max_abs_difference_outside_steps: float
+    offset_outside_steps: float
+    spread_outside_steps: float
 
     def to_dict(self) -> dict[str, float | int]:
         """JSON-ready form."""
@@ -128,11 +138,14 @@ def check_controller(path: Path, workdir: Path, *, rate: float = 1.0) -> Control
                 session.spin_for(2.0)
     stamps = sorted(recorded)
     near_step = _near_setpoint_changes(path, stamps)
-    diffs = {s: abs(live[s] - u) for s, u in recorded.items() if s in live}
-    diff = max(diffs.values(), default=math.nan)
-    outside = max((d for s, d in diffs.items() if s not in near_step), default=math.nan)
+    signed = {s: live[s] - u for s, u in recorded.items() if s in live}
+    diff = max((abs(d) for d in signed.values()), default=math.nan)
+    away = [d for s, d in signed.items() if s not in near_step]
+    outside = max((abs(d) for d in away), default=math.nan)
+    offset = statistics.median(away) if away else math.nan
+    spread = max((abs(d - offset) for d in away), default=math.nan)
     scale = max((abs(u) for u in recorded.values()), default=0.0) or 1.0
-    return ControllerCheck(len(recorded), len(diffs), diff, diff / scale, outside)
+    return ControllerCheck(len(recorded), len(signed), diff, diff / scale, outside, offset, spread)
 
 
 def _near_setpoint_changes(path: Path, stamps: list[int], around: int = 50) -> set[int]:

@@ -255,11 +255,13 @@ def test_check_controller(recorded_run):
     result = json.loads(done.stdout)
     # The live controller subscribes a moment after the replay's first messages: most match.
     assert result["matched"] >= 0.8 * result["recorded"]
-    # The same law on the same measurements. Only the sample at which the setpoint step
-    # arrived can differ between the run and the replay (the middleware decides that twice):
-    # that command by Kp·r = 3 V, and every later one by one integral increment,
-    # Ki·h·r = 1.0·0.001·10 = 0.01 V (h = 1 ms). 0.011 V allows that and nothing else.
-    assert result["max_abs_difference_outside_steps"] <= 0.011
+    # The same law on the same measurements, with two things the middleware decides anew in
+    # the replay: the sample on which the setpoint step lands (a constant offset of
+    # m·Ki·h·r = m·0.01 V in the integral afterwards, removed by taking the median), and the
+    # odd measurement lost or late in the replay, which changes one integral increment by
+    # Ki·h·Δe (a few mV; measured spreads 1-10 mV). 0.05 V bounds that; a 10 % change of Kp
+    # alone would shift commands by about 0.3 V.
+    assert result["spread_outside_steps"] <= 0.05
 
 
 def test_runtime_parameter_change_is_in_the_recording(loop_factory, tmp_path):
