@@ -7,27 +7,14 @@ Run: ``.venv/bin/python benchmarks/bench_margin.py``.
 from __future__ import annotations
 
 import platform
-import statistics
-import time
-from collections.abc import Callable
+
+from _timing import median_seconds  # benchmarks/ is on sys.path when a script runs
 
 from ncs_testbed.direct_method import delay_margin
 from ncs_testbed.frequency import frequency_margins
 from ncs_testbed.loop import paper_equation
 from ncs_testbed.spectral import crosscheck
 from ncs_testbed.table import delay_margin_table
-
-
-def median_seconds(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
-    """Median over ``repeats`` of the mean time of ``inner`` calls (s)."""
-    fn()  # warm-up: imports, caches
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        samples.append((time.perf_counter() - start) / inner)
-    return statistics.median(samples)
 
 
 def main() -> None:

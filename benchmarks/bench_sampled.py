@@ -11,9 +11,8 @@ without reinstalling, ``PYTHONPATH=. .venv/bin/python benchmarks/bench_sampled.p
 from __future__ import annotations
 
 import platform
-import statistics
-import time
-from collections.abc import Callable
+
+from _timing import median_seconds  # benchmarks/ is on sys.path when a script runs
 
 from dc_motor_sim.model import AYASUN_2013
 from ncs_testbed.direct_method import delay_margin
@@ -23,18 +22,6 @@ from pi_controller.law import INTEGRATORS
 
 KP, KI = 0.3, 1.0
 PERIODS = (4e-3, 2e-3, 1e-3, 5e-4, 2.5e-4, 1.25e-4)
-
-
-def median_seconds(fn: Callable[[], object], repeats: int, inner: int = 1) -> float:
-    """Median over ``repeats`` of the mean time of ``inner`` calls (s)."""
-    fn()  # warm-up: imports, caches
-    samples = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        for _ in range(inner):
-            fn()
-        samples.append((time.perf_counter() - start) / inner)
-    return statistics.median(samples)
 
 
 def timings() -> None:
