@@ -13,7 +13,14 @@ setup(
     license="Apache-2.0",
     python_requires=">=3.11",
     packages=find_packages(
-        include=[PACKAGE, f"{PACKAGE}.*", "dc_motor_sim*", "pi_controller*", "delay_relay*"]
+        include=[
+            PACKAGE,
+            f"{PACKAGE}.*",
+            "dc_motor_sim*",
+            "pi_controller*",
+            "delay_relay*",
+            "ncs_lockstep*",
+        ]
     ),
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
@@ -43,6 +50,7 @@ setup(
             "delay_relay = delay_relay.node:main",
             "recorder = ncs_testbed.recording.node:main",
             "replay = ncs_testbed.recording.replay:main",
+            "lockstep_clock = ncs_lockstep.owner:main",
         ]
     },
 )

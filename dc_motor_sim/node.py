@@ -12,6 +12,11 @@ Topics (relative, so remappable):
 - publishes ``diagnostics`` (diagnostic_msgs/DiagnosticArray) every ``diagnostics_period``:
   command-age statistics, counters, watchdog and trip state.
 
+Time modes (parameter ``time_mode``, read-only): ``wall`` samples on a timer at the system clock;
+``lockstep`` (with ``use_sim_time``) samples at exactly t_k = k·h in simulated time, h =
+round(1e9 / rate_hz) ns, and applies each command at its exact arrival time, both driven by the
+lockstep protocol (:mod:`ncs_lockstep.participant`); the callbacks are the same.
+
 Safety: when no valid command has arrived for ``command_timeout`` s the voltage goes to 0 (the
 watchdog; each loss counts once and is logged), and when |ω| exceeds ``omega_trip`` the motor
 trips: voltage 0, held, until ``reset_trip`` is set true.
@@ -47,6 +52,8 @@ from dc_motor_sim.model import DCMotorParams, MotorParameterError
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from dc_motor_sim.watchdog import CommandWatchdog
+from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
+from ncs_lockstep.streams import LockstepError
 
 # What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
 _STARTUP_ERRORS = (
@@ -54,8 +61,9 @@ _STARTUP_ERRORS = (
     InvalidParameterValueException,
     InvalidParameterTypeException,
 )
+TIME_MODES = ("wall", "lockstep")
 
-__all__ = ["DCMotorNode", "main"]
+__all__ = ["TIME_MODES", "DCMotorNode", "main"]
 
 _CONSTANTS = {
     "J": "rotor and load inertia, kg·m²",
@@ -163,7 +171,20 @@ class DCMotorNode(Node):
             d(description="diagnostics period, s", floating_point_range=_range(0.01, 3600)),
         )
 
-        now = self._now_ns()
+        self.declare_parameter(
+            "time_mode",
+            "wall",
+            d(description=f"one of {', '.join(TIME_MODES)}", read_only=True),
+        )
+        mode = str(self.get_parameter("time_mode").value)
+        if mode not in TIME_MODES:
+            raise MotorParameterError(
+                f"time_mode must be one of {', '.join(TIME_MODES)}, got {mode!r}"
+            )
+        self._lockstep = mode == "lockstep"
+        if self._lockstep and not self.get_parameter("use_sim_time").value:
+            raise MotorParameterError("time_mode lockstep needs use_sim_time:=true")
+        now = 0 if self._lockstep else self._now_ns()
         self._sim = MotorSimulator(
             self._motor_params(),
             v_max=self._v_max(),
@@ -185,10 +206,29 @@ class DCMotorNode(Node):
 
         # History of 100 samples (0.1 s at 1 kHz): a reliable reader that falls behind briefly
         # (the recorder, under load) is caught up from it instead of losing samples.
-        self._pub = self.create_publisher(JointState, "motor/state", 100)
+        qos = LOCKSTEP_QOS if self._lockstep else 100
+        self._pub = self.create_publisher(JointState, "motor/state", qos)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointState, "motor/command", self._on_command, 10)
-        self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)
+        self.create_subscription(
+            JointState, "motor/command", self._on_command, LOCKSTEP_QOS if self._lockstep else 10
+        )
+        self._timer = None
+        self._lockstep_party = None
+        self._period_ns = self._rate_period_ns()
+        self._next_sample_ns = 0
+        self._last_sample_ns: int | None = None
+        if self._lockstep:
+            self._state_topic = self.resolve_topic_name("motor/state")
+            self._lockstep_party = LockstepParticipant(
+                self,
+                inputs=["motor/command"],
+                outputs=["motor/state"],
+                deliver=self._lockstep_command,
+                advance=self._lockstep_advance,
+                publishers=lambda: {self._state_topic: self._pub},
+            )
+        else:
+            self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)
         self._diag_timer = self.create_timer(
             float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics
         )
@@ -202,6 +242,10 @@ class DCMotorNode(Node):
 
     def _rate(self) -> float:
         return float(self.get_parameter("rate_hz").value)
+
+    def _rate_period_ns(self) -> int:
+        """The sample period in lockstep, integer ns (exactly 1 000 000 at 1 kHz)."""
+        return round(1e9 / self._rate())
 
     def _v_max(self) -> float:
         v = float(self.get_parameter("v_max").value)
@@ -254,7 +298,14 @@ class DCMotorNode(Node):
             self._sim.set_omega_trip(self._omega_trip())
         if "command_timeout" in names:
             self._watchdog.set_timeout(float(self.get_parameter("command_timeout").value))
-        if "rate_hz" in names:
+        if "rate_hz" in names and self._lockstep:
+            # Never earlier than the next sample already promised to the other nodes.
+            self._period_ns = self._rate_period_ns()
+            if self._last_sample_ns is not None:
+                self._next_sample_ns = max(
+                    self._last_sample_ns + self._period_ns, self._next_sample_ns
+                )
+        elif "rate_hz" in names:
             self._timer.cancel()
             self.destroy_timer(self._timer)
             self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)
@@ -275,8 +326,14 @@ class DCMotorNode(Node):
     # -- callbacks ----------------------------------------------------------------------------
 
     def _on_command(self, msg: JointState) -> None:
-        """Apply a voltage at its arrival instant; count and drop malformed commands."""
-        now = self._now_ns()
+        """A command arrived: apply it now (wall), or at its exact time (lockstep)."""
+        if self._lockstep_party is not None:
+            self._lockstep_party.receive(self._lockstep_party.input_topics[0], msg)
+        else:
+            self._apply_command(msg, self._now_ns())
+
+    def _apply_command(self, msg: JointState, now: int) -> None:
+        """Apply a voltage at its arrival instant ``now`` (ns); count and drop malformed ones."""
         if not msg.effort or not math.isfinite(msg.effort[0]):
             self._invalid += 1
             return
@@ -288,8 +345,32 @@ class DCMotorNode(Node):
         self._ages.append((now - stamp) * 1e-9)
 
     def _on_sample(self) -> None:
-        """Watchdog and trip checks, then one sample on motor/state."""
-        now = self._now_ns()
+        """Wall mode: one sample now."""
+        self._take_sample(self._now_ns())
+
+    def _lockstep_command(self, topic: str, msg: JointState, t_ns: int) -> None:
+        """Lockstep: the samples up to the command's arrival first, then the command.
+
+        A sample at the arrival instant itself is taken first; ω and i_a are continuous, so the
+        order does not change it (the timing contract of :mod:`ncs_testbed.sampled`).
+        """
+        self._samples_through(t_ns, 2**63 - 1)
+        self._apply_command(msg, t_ns)
+
+    def _lockstep_advance(self, safe_ns: int, grant_ns: int) -> int:
+        """Lockstep: every sample at s <= safe_ns (commands before s are known), s < grant."""
+        self._samples_through(safe_ns, grant_ns)
+        return self._next_sample_ns
+
+    def _samples_through(self, limit_ns: int, grant_ns: int) -> None:
+        while self._next_sample_ns <= limit_ns and self._next_sample_ns < grant_ns:
+            t = self._next_sample_ns
+            self._take_sample(t)
+            self._last_sample_ns = t
+            self._next_sample_ns = t + self._period_ns
+
+    def _take_sample(self, now: int) -> None:
+        """Watchdog and trip checks, then one sample on motor/state, at ``now`` (ns)."""
         if self._watchdog.check(now):
             self._sim.safe_state(now)
             self._watchdog_at_ns = now
@@ -311,6 +392,8 @@ class DCMotorNode(Node):
         msg.velocity = [sample.velocity]
         msg.effort = [sample.current]
         self._pub.publish(msg)
+        if self._lockstep_party is not None:
+            self._lockstep_party.sent(self._state_topic, now)
 
     def _publish_diagnostics(self) -> None:
         """Command-age statistics, counters, watchdog and trip state."""
@@ -366,6 +449,9 @@ def main(args: list[str] | None = None) -> int:
         # A bad start-up parameter: one clear line and exit code 2, never a traceback.
         print(f"dc_motor_sim: error: {exc}", file=sys.stderr)
         return 2
+    except LockstepError as exc:
+        print(f"dc_motor_sim: lockstep error: {exc}", file=sys.stderr)
+        return 1
     finally:
         if node is not None:
             node.destroy_node()

@@ -14,6 +14,12 @@ node in one thread, waking at the earliest due time (with the timer slack at 1 n
 kernel does not defer the wake-up by its default 50 µs); the release error (publish time −
 scheduled time) is measured for every message.
 
+Timing in lockstep (``time_mode`` lockstep, with ``use_sim_time``). The same channel holds the
+same bytes, but in simulated time: a message offered at its exact arrival time t is released at
+exactly its due time (t + the sampled delay, integer ns), driven by the lockstep protocol
+(:mod:`ncs_lockstep.participant`) instead of a wake-up; the relay's lookahead is the delay
+model's minimum delay. The topics cannot be switched at runtime in lockstep.
+
 Every parameter can be changed at runtime; a value the channel refuses is rejected with its
 reason and the old value stays. Statistics go out on ``diagnostics`` every
 ``statistics_period``.
@@ -39,6 +45,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.clock import Clock, ClockType
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -50,6 +57,9 @@ from delay_relay.channel import ORDER_POLICIES, Channel
 from delay_relay.loss import LOSS_KINDS
 from delay_relay.models import DELAY_KINDS, ChannelConfigError
 from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
+from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
+from ncs_lockstep.protocol import FOREVER_NS
+from ncs_lockstep.streams import LockstepError
 
 # What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
 _STARTUP_ERRORS = (
@@ -58,7 +68,8 @@ _STARTUP_ERRORS = (
     InvalidParameterTypeException,
 )
 
-__all__ = ["DelayRelayNode", "main"]
+__all__ = ["TIME_MODES", "DelayRelayNode", "main"]
+TIME_MODES = ("wall", "lockstep")
 
 _PR_SET_TIMERSLACK = 29
 _DISCOVERY_PERIOD_S = 0.1
@@ -144,6 +155,19 @@ class DelayRelayNode(Node):
         super().__init__(node_name, **kwargs)
         for name, (default, text, bounds) in _PARAMETERS.items():
             self.declare_parameter(name, default, _descriptor(default, text, bounds))
+        self.declare_parameter(
+            "time_mode",
+            "wall",
+            ParameterDescriptor(description=f"one of {', '.join(TIME_MODES)}", read_only=True),
+        )
+        mode = self.get_parameter("time_mode").value
+        if mode not in TIME_MODES:
+            raise ChannelConfigError(
+                f"time_mode must be one of {', '.join(TIME_MODES)}, got {mode!r}"
+            )
+        self.lockstep = mode == "lockstep"
+        if self.lockstep and not self.get_parameter("use_sim_time").value:
+            raise ChannelConfigError("time_mode lockstep needs use_sim_time:=true")
         p = self._values()
         self._lock = threading.Lock()
         self._channel = Channel(
@@ -158,6 +182,19 @@ class DelayRelayNode(Node):
         self._pub_key: tuple[str, str] | None = None
         self._type_name = ""
         self._discovery_timer = None
+        self._party = None
+        if self.lockstep:
+            self._out_topic = self.resolve_topic_name(p["output_topic"])
+            self._party = LockstepParticipant(
+                self,
+                inputs=[p["input_topic"]],
+                outputs=[p["output_topic"]],
+                deliver=self._lockstep_offer,
+                advance=self._lockstep_release,
+                ready=lambda: self._pub is not None and self._sub is not None,
+                initial_promise=self._min_delay_ns,
+                publishers=lambda: {self._out_topic: self._pub},
+            )
         self._connect()
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self._stats_timer = self.create_timer(p["statistics_period"], self._publish_statistics)
@@ -165,7 +202,11 @@ class DelayRelayNode(Node):
         self.add_post_set_parameters_callback(self._apply_parameters)
         # Without the precise loop of main() (e.g. a node built in a test and spun by any
         # executor), a 1 ms timer releases what is due; main() turns it off.
-        self._release_timer = self.create_timer(0.001, self.release_due) if release_timer else None
+        self._release_timer = (
+            self.create_timer(0.001, self.release_due)
+            if release_timer and not self.lockstep
+            else None
+        )
 
     # -- parameters ---------------------------------------------------------------------------
 
@@ -189,6 +230,10 @@ class DelayRelayNode(Node):
             for name in ("input_topic", "output_topic"):
                 if not p[name]:
                     raise ChannelConfigError(f"{name} must not be empty")
+                if self.lockstep and p[name] != self.get_parameter(name).value:
+                    raise ChannelConfigError(
+                        f"{name} cannot change in lockstep: the other nodes wait for this topic"
+                    )
         except ChannelConfigError as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
@@ -241,9 +286,14 @@ class DelayRelayNode(Node):
         """Create the raw subscription and the publisher now, or once the type is discovered."""
         type_name = self.get_parameter("message_type").value
         if type_name:
-            self._create_endpoints(type_name, QoSProfile(depth=_DEPTH))
+            self._create_endpoints(
+                type_name, LOCKSTEP_QOS if self.lockstep else QoSProfile(depth=_DEPTH)
+            )
         else:
-            self._discovery_timer = self.create_timer(_DISCOVERY_PERIOD_S, self._discover)
+            # Wall clock: under use_sim_time the ROS clock stands still until the run starts.
+            self._discovery_timer = self.create_timer(
+                _DISCOVERY_PERIOD_S, self._discover, clock=Clock(clock_type=ClockType.STEADY_TIME)
+            )
 
     def _disconnect(self) -> None:
         """Drop the subscription (and stop discovering); the publisher is kept for reuse."""
@@ -271,6 +321,8 @@ class DelayRelayNode(Node):
             reliability=info.qos_profile.reliability,
             durability=info.qos_profile.durability,
         )
+        if self.lockstep:
+            qos = LOCKSTEP_QOS
         self._discovery_timer.cancel()
         self.destroy_timer(self._discovery_timer)
         self._discovery_timer = None
@@ -303,10 +355,48 @@ class DelayRelayNode(Node):
     # -- data path ----------------------------------------------------------------------------
 
     def _on_message(self, data: bytes) -> None:
-        """Queue the serialized bytes; the delay counts from now."""
+        """Queue the serialized bytes; the delay counts from now (or its lockstep time)."""
+        if self._party is not None:
+            self._party.receive(self._party.input_topics[0], data)
+            return
         now = time.time_ns()
         with self._lock:
             self._channel.offer(now, data)
+
+    def _lockstep_offer(self, _topic: str, data: bytes, t_ns: int) -> None:
+        """Lockstep: offer a message at its exact arrival time."""
+        with self._lock:
+            self._channel.offer(t_ns, data)
+
+    def _min_delay_ns(self) -> int:
+        """The delay model's lower bound, ns: the relay's lookahead."""
+        with self._lock:
+            return round(self._channel.delay_model.min_delay() * 1e9)
+
+    def _lockstep_release(self, safe_ns: int, grant_ns: int) -> int:
+        """Lockstep: release everything due before (every input before ``safe_ns``) + d_min.
+
+        Returns the promise: no later release can be due before the earliest queued due time or
+        before safe_ns + d_min. A runtime decrease of the minimum delay cannot break a promise
+        already made: such messages leave at the promised time instead (the release error
+        records by how much).
+        """
+        floor = self._party.promise_ns
+        d_min = self._min_delay_ns()
+        with self._lock:
+            horizon = min(safe_ns + d_min, FOREVER_NS)
+            releases = self._channel.release(min(horizon, grant_ns) - 1)
+            pub = self._pub
+        for r in releases:
+            t = max(r.release_ns, floor)
+            if pub is not None:
+                pub.publish(r.payload)
+            self._party.sent(self._out_topic, t)
+            with self._lock:
+                self._channel.record_release_error(t - r.release_ns)
+        with self._lock:
+            due = self._channel.next_due_ns()
+        return horizon if due is None else min(horizon, due)
 
     def next_due_ns(self) -> int | None:
         """Wall time (ns) at which the next message is due, or None when nothing is queued."""
@@ -399,10 +489,17 @@ def main(args: list[str] | None = None) -> int:
         node = DelayRelayNode(release_timer=False)
         executor = EventsExecutor()
         executor.add_node(node)
-        spin_releasing(node, executor, stop)
+        if node.lockstep:
+            while not stop.is_set():
+                executor.spin_once(timeout_sec=_IDLE_WAIT_S)
+        else:
+            spin_releasing(node, executor, stop)
     except _STARTUP_ERRORS as exc:
         print(f"delay_relay: error: {exc}", file=sys.stderr)
         return 2
+    except LockstepError as exc:
+        print(f"delay_relay: lockstep error: {exc}", file=sys.stderr)
+        return 1
     finally:
         if node is not None:
             node.destroy_node()

@@ -41,16 +41,17 @@ def git_commit(path: Path | None = None) -> str | None:
     return done.stdout.strip() or None if done.returncode == 0 else None
 
 
-def run_metadata(spec: LoopSpec, *, time_mode: str = "wall") -> dict[str, Any]:
+def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, Any]:
     """The metadata of a run of ``spec`` (JSON-ready; non-finite numbers become None).
 
     Parameters
     ----------
     spec : LoopSpec
         The loop as started.
-    time_mode : str
-        ``wall`` (issue 5 adds ``lockstep``).
+    time_mode : str, optional
+        ``wall`` or ``lockstep``; default the spec's.
     """
+    time_mode = time_mode or spec.time_mode
     motor = get_motor(spec.motor)
     try:
         margin = delay_margin(loop_equation(motor, spec.kp, spec.ki))
@@ -89,6 +90,9 @@ def run_metadata(spec: LoopSpec, *, time_mode: str = "wall") -> dict[str, Any]:
         "sampling": {"rate_hz": spec.rate_hz},
         "relays": relays,
         "time_mode": time_mode,
+        "lockstep": {"duration": spec.duration, "window": spec.lockstep_window}
+        if time_mode == "lockstep"
+        else None,
         "package_version": __version__,
         "git_commit": git_commit(),
         "host": {

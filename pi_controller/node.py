@@ -14,6 +14,10 @@ In ``event`` mode (the default) the law runs once per measurement, with h the in
 measurement stamps. In ``period`` mode it runs on its own timer with the latest measurement and
 h = ``period``. A measurement that is NaN, empty or older than the previous one is counted and
 dropped; no command is ever published from it.
+
+With ``time_mode`` lockstep (and ``use_sim_time``) the same law runs, in event mode only, on
+each measurement at its exact simulated arrival time, driven by the lockstep protocol
+(:mod:`ncs_lockstep.participant`); the command is sent at that same instant.
 """
 
 from __future__ import annotations
@@ -38,6 +42,8 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
+from ncs_lockstep.streams import LockstepError
 from pi_controller.law import INTEGRATORS, ControllerConfigError, PILaw, is_valid_sample
 
 # What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
@@ -50,6 +56,7 @@ _STARTUP_ERRORS = (
 __all__ = ["PIControllerNode", "main"]
 
 _MODES = ("event", "period")
+TIME_MODES = ("wall", "lockstep")
 _GAIN_RANGE = FloatingPointRange(from_value=0.0, to_value=1000.0, step=0.0)
 
 
@@ -108,6 +115,12 @@ class PIControllerNode(Node):
                 ranges=FloatingPointRange(from_value=0.01, to_value=3600.0, step=0.0),
             ),
         )
+        self.declare_parameter(
+            "time_mode",
+            "wall",
+            _describe(f"one of {', '.join(TIME_MODES)}", read_only=True),
+        )
+        self._lockstep = self.get_parameter("time_mode").value == "lockstep"
         startup = self._validate_parameters([])
         if not startup.successful:
             raise ControllerConfigError(startup.reason)
@@ -126,9 +139,21 @@ class PIControllerNode(Node):
 
         # History of 100 samples (0.1 s at 1 kHz): a reliable reader that falls behind briefly
         # (the recorder, under load) is caught up from it instead of losing samples.
-        self._pub = self.create_publisher(JointState, "controller/command", 100)
+        qos_out, qos_in = (LOCKSTEP_QOS, LOCKSTEP_QOS) if self._lockstep else (100, 10)
+        self._pub = self.create_publisher(JointState, "controller/command", qos_out)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_subscription(JointState, "controller/measurement", self._on_measurement, 10)
+        self.create_subscription(JointState, "controller/measurement", self._on_measurement, qos_in)
+        self._lockstep_party = None
+        if self._lockstep:
+            self._command_topic = self.resolve_topic_name("controller/command")
+            self._lockstep_party = LockstepParticipant(
+                self,
+                inputs=["controller/measurement"],
+                outputs=["controller/command"],
+                deliver=lambda _topic, msg, _t: self._handle_measurement(msg),
+                advance=lambda safe_ns, _grant_ns: safe_ns,  # it answers at once: no lookahead
+                publishers=lambda: {self._command_topic: self._pub},
+            )
         self.create_subscription(Float64, "controller/setpoint", self._on_setpoint, 10)
         self._timer = None
         self._diag_timer = self.create_timer(p["diagnostics_period"], self._publish_diagnostics)
@@ -160,6 +185,18 @@ class PIControllerNode(Node):
                 raise ControllerConfigError(
                     f"mode must be 'event' or 'period', got {values['mode']!r}"
                 )
+            time_mode = self.get_parameter("time_mode").value
+            if time_mode not in TIME_MODES:
+                raise ControllerConfigError(
+                    f"time_mode must be one of {', '.join(TIME_MODES)}, got {time_mode!r}"
+                )
+            if time_mode == "lockstep" and values["mode"] != "event":
+                raise ControllerConfigError(
+                    "time_mode lockstep runs the law in event mode only (the sampled-data "
+                    "model of ncs_testbed.sampled), not mode=" + repr(values["mode"])
+                )
+            if time_mode == "lockstep" and not self.get_parameter("use_sim_time").value:
+                raise ControllerConfigError("time_mode lockstep needs use_sim_time:=true")
             for name in ("setpoint", "u_min", "u_max"):
                 v = values[name]
                 if not isinstance(v, float) or math.isnan(v):
@@ -215,6 +252,13 @@ class PIControllerNode(Node):
         self._setpoint = float(msg.data)
 
     def _on_measurement(self, msg: JointState) -> None:
+        """A measurement arrived: handle it now (wall), or at its exact time (lockstep)."""
+        if self._lockstep_party is not None:
+            self._lockstep_party.receive(self._lockstep_party.input_topics[0], msg)
+        else:
+            self._handle_measurement(msg)
+
+    def _handle_measurement(self, msg: JointState) -> None:
         """Validate, then run the law (event mode) or store for the timer (period mode)."""
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if not msg.velocity or not math.isfinite(msg.velocity[0]):
@@ -258,6 +302,8 @@ class PIControllerNode(Node):
         cmd.name = ["motor"]
         cmd.effort = [u]
         self._pub.publish(cmd)
+        if self._lockstep_party is not None:
+            self._lockstep_party.sent(self._command_topic, self._lockstep_party.now_ns)
         self._computed += 1
         self._last_command = u
 
@@ -305,6 +351,9 @@ def main(args: list[str] | None = None) -> int:
         # A bad start-up parameter: one clear line and exit code 2, never a traceback.
         print(f"pi_controller: error: {exc}", file=sys.stderr)
         return 2
+    except LockstepError as exc:
+        print(f"pi_controller: lockstep error: {exc}", file=sys.stderr)
+        return 1
     finally:
         if node is not None:
             node.destroy_node()

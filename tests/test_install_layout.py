@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 EXECUTABLES = ["ncs-testbed"]
-NODES = ["dc_motor_sim", "pi_controller", "delay_relay", "recorder", "replay"]
+NODES = ["dc_motor_sim", "pi_controller", "delay_relay", "recorder", "replay", "lockstep_clock"]
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import emit_json, finite_or_none
+from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
+from ncs_testbed.ros.lockstep_summary import summarize_lockstep
 from ncs_testbed.ros.loop import LoopSpec, RelaySpec, SpecError, running_loop
 from ncs_testbed.ros.summary import status_line, summarize
 
@@ -115,7 +117,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
     )
     g = p.add_argument_group("run")
-    g.add_argument("--duration", type=float, default=5.0, help="run time, s (5)")
+    g.add_argument(
+        "--time-mode",
+        choices=("wall", "lockstep"),
+        default="wall",
+        help="wall (real time) or lockstep (sim time: exact, deterministic, faster than real "
+        "time; always recorded, to --record or OUT/run.mcap)",
+    )
+    g.add_argument(
+        "--lockstep-timeout",
+        type=float,
+        default=10.0,
+        help="lockstep: abort after this many wall s without progress (10)",
+    )
+    g.add_argument("--duration", type=float, default=5.0, help="run time, s (5; sim s in lockstep)")
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
     g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
     g.add_argument("--record", default=None, metavar="PATH", help="record the run to MCAP")
@@ -167,8 +182,14 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         feedback=_relay(args, "feedback", args.delay_feedback),
         feedforward=_relay(args, "feedforward", args.delay_feedforward),
         params_file=args.params_file,
-        realtime_priority=_default_priority(args.realtime_priority),
+        # Lockstep timing does not depend on scheduling: no SCHED_FIFO unless asked for.
+        realtime_priority=_default_priority(args.realtime_priority)
+        if args.time_mode == "wall" or args.realtime_priority is not None
+        else 0,
         record=str(Path(args.record).resolve()) if args.record else None,
+        time_mode=args.time_mode,
+        duration=args.duration,
+        lockstep_timeout=args.lockstep_timeout,
     )
     spec.validate()
     return spec
@@ -183,6 +204,8 @@ def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in _STOP_SIGNALS}
     try:
+        if spec.lockstep:
+            return _run_lockstep(spec, args, out, stop)
         return _run(spec, args, out, show, stop)
     finally:
         for sig, handler in previous.items():
@@ -239,6 +262,42 @@ def _run(
     else:
         print(_as_text(summary))
     return 130 if interrupted else 0
+
+
+def _run_lockstep(spec: LoopSpec, args: argparse.Namespace, out: Path, stop) -> int:
+    """A lockstep run: to the end of its simulated duration, then the summary from its MCAP."""
+    if spec.record is None:
+        spec.record = str((out / "run.mcap").resolve())
+    try:
+        result = run_lockstep(spec, out, stop=stop)
+    except LockstepRunError as exc:
+        if stop.is_set():
+            print("ncs-testbed run: interrupted", file=sys.stderr)
+            return 130
+        print(f"ncs-testbed run: error: {exc}", file=sys.stderr)
+        return 1
+    summary = summarize_lockstep(result)
+    summary.update(
+        exit_codes=result.exit_codes,
+        interrupted=False,
+        domain=result.domain,
+        out=str(out),
+        realtime_priority=spec.realtime_priority,
+        recording=spec.record,
+        time_mode="lockstep",
+    )
+    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
+    if args.json:
+        emit_json(summary)
+    else:
+        report = summary["lockstep"]
+        print(_as_text(summary))
+        print(
+            f"  lockstep: {report.get('sim_time_s')} s simulated in "
+            f"{report.get('wall_time_s', float('nan')):.2f} s wall, real-time factor "
+            f"{report.get('real_time_factor', float('nan')):.2f}"
+        )
+    return 0
 
 
 def _recorder_ready(mon, timeout_s: float, stop: threading.Event) -> bool:

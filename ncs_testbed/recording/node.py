@@ -6,6 +6,12 @@ written by :class:`ncs_testbed.recording.writer.BagWriter`: log_time is the rece
 node's clock (sim time under ``use_sim_time``), publish_time the message's header stamp where
 its type starts with a ``std_msgs/Header``.
 
+In lockstep (``time_mode`` lockstep, with ``use_sim_time``) the recorder is a participant of the
+lockstep protocol (:mod:`ncs_lockstep.participant`): each message of the ``lockstep_topics`` is
+written with log_time = its exact simulated time, in time order, and the time owner never lets
+the loop run more than a window ahead of what has been written. Other topics (diagnostics,
+rosout) are logged at the recorder's sim clock.
+
 SIGINT and SIGTERM finish the file (summary and the ``rosbag2`` metadata record). A SIGKILL
 leaves it readable up to its last complete chunk (see :mod:`ncs_testbed.recording.reader`).
 """
@@ -22,11 +28,13 @@ from pathlib import Path
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.signals import SignalHandlerOptions
 
+from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_testbed.recording.msgtypes import message_class
 from ncs_testbed.recording.qos import offered_qos_profiles_yaml
 from ncs_testbed.recording.schema import (
@@ -37,7 +45,7 @@ from ncs_testbed.recording.schema import (
 )
 from ncs_testbed.recording.writer import BagWriter
 
-__all__ = ["DEFAULT_TOPICS", "RecorderNode", "main", "qos_fields"]
+__all__ = ["DEFAULT_TOPICS", "LOCKSTEP_TOPICS", "RecorderNode", "main", "qos_fields"]
 
 DEFAULT_TOPICS = (
     "/motor/state",
@@ -49,6 +57,12 @@ DEFAULT_TOPICS = (
     "/clock",
     "/parameter_events",
     "/rosout",
+)
+LOCKSTEP_TOPICS = (
+    "/motor/state",
+    "/controller/measurement",
+    "/controller/command",
+    "/motor/command",
 )
 _DISCOVERY_PERIOD_S = 0.2
 _DEPTH = 10000  # samples the reader may queue: 0.5 s at 20k msg/s, 10 s at 1 kHz
@@ -108,6 +122,17 @@ class RecorderNode(Node):
                 floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
             ),
         )
+        self.declare_parameter(
+            "time_mode", "wall", d(description="wall or lockstep", read_only=True)
+        )
+        self.declare_parameter(
+            "lockstep_topics",
+            list(LOCKSTEP_TOPICS),
+            d(description="in lockstep: the topics written at their exact times", read_only=True),
+        )
+        mode = str(self.get_parameter("time_mode").value)
+        if mode not in ("wall", "lockstep"):
+            raise RecordingError(f"time_mode must be wall or lockstep, got {mode!r}")
         out = Path(str(self.get_parameter("output").value))
         out.parent.mkdir(parents=True, exist_ok=True)
         self._writer = BagWriter(out, chunk_size=int(self.get_parameter("chunk_size").value))
@@ -121,14 +146,30 @@ class RecorderNode(Node):
         self._pending = [self.resolve_topic_name(t) for t in self.get_parameter("topics").value]
         self._subs: dict[str, object] = {}
         self._received = 0
-        self._discovery = self.create_timer(_DISCOVERY_PERIOD_S, self._discover)
+        self._party = None
+        self._channels: dict[str, tuple[int, bool]] = {}
+        if mode == "lockstep":
+            wanted = [
+                self.resolve_topic_name(t) for t in self.get_parameter("lockstep_topics").value
+            ]
+            inputs = [t for t in wanted if t in self._pending]
+            self._party = LockstepParticipant(
+                self,
+                inputs=inputs,
+                outputs=[],
+                deliver=self._write_lockstep,
+                advance=lambda safe_ns, _grant_ns: safe_ns,  # written everything before safe_ns
+                ready=lambda: all(t in self._subs for t in inputs),
+            )
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # sim time stands still before the start
+        self._discovery = self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
         self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_timer(
             float(self.get_parameter("statistics_period").value), self._publish_statistics
         )
         # Close the open chunk every second even when nothing arrives, so that at most about
         # one second of data is at risk if the process is killed.
-        self.create_timer(1.0, self._flush)
+        self.create_timer(1.0, self._flush, clock=steady)
         self._discover()
 
     def _discover(self) -> None:
@@ -164,9 +205,13 @@ class RecorderNode(Node):
             qos.reliability = 1 if reliable else 2
             qos.durability = 1 if transient else 2
             stamped = first_field_is_header(type_name)
-            self._subs[topic] = self.create_subscription(
-                msg_class, topic, self._writer_callback(channel, stamped), qos, raw=True
-            )
+            if self._party is not None and topic in self._party.input_topics:
+                self._channels[topic] = (channel, stamped)
+                callback = self._lockstep_callback(topic)
+                qos = LOCKSTEP_QOS
+            else:
+                callback = self._writer_callback(channel, stamped)
+            self._subs[topic] = self.create_subscription(msg_class, topic, callback, qos, raw=True)
             self._pending.remove(topic)
             self.get_logger().info(f"recording {topic} ({type_name})")
 
@@ -188,6 +233,23 @@ class RecorderNode(Node):
             self._received += 1
 
         return record
+
+    def _lockstep_callback(self, topic: str):
+        receive = self._party.receive
+
+        def take(data: bytes) -> None:
+            receive(topic, data)
+
+        return take
+
+    def _write_lockstep(self, topic: str, data: bytes, t_ns: int) -> None:
+        """Lockstep: write one message at its exact time (called in time order)."""
+        channel, stamped = self._channels[topic]
+        stamp = header_stamp_ns(data) if stamped else None
+        if stamp is None or stamp < 0:
+            stamp = t_ns
+        self._writer.write(channel, data, t_ns, stamp)
+        self._received += 1
 
     @property
     def subscribed(self) -> list[str]:

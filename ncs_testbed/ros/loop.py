@@ -122,6 +122,13 @@ class LoopSpec:
     realtime_priority: int = 0
     # MCAP file to record the run to (a fifth process, the recorder), or None.
     record: str | None = None
+    # "wall" or "lockstep" (sim time: a sixth process, the time owner lockstep_clock).
+    time_mode: str = "wall"
+    # Lockstep only: simulated length of the run, s; the grant window, s; the abort timeout
+    # (wall s without progress).
+    duration: float = 5.0
+    lockstep_window: float = 1.0
+    lockstep_timeout: float = 10.0
 
     def validate(self) -> None:
         """Refuse anything the nodes would refuse, with a reason (raises SpecError)."""
@@ -165,6 +172,12 @@ class LoopSpec:
             raise SpecError(str(exc)) from None
         self.feedback.validate("feedback")
         self.feedforward.validate("feedforward")
+        if self.time_mode not in ("wall", "lockstep"):
+            raise SpecError(f"time_mode must be wall or lockstep, got {self.time_mode!r}")
+        for name in ("duration", "lockstep_window", "lockstep_timeout"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise SpecError(f"{name} must be a positive number of s, got {value!r}")
         if self.params_file is not None and not Path(self.params_file).is_file():
             raise SpecError(f"params file not found: {self.params_file}")
 
@@ -172,13 +185,29 @@ class LoopSpec:
         # Last on the command line, so that the file's values win over the launcher's options.
         return ["--params-file", self.params_file] if self.params_file else []
 
-    def nodes(self, metadata_file: Path | None = None) -> list[tuple[str, str, list[str]]]:
+    @property
+    def lockstep(self) -> bool:
+        """Whether the loop runs in lockstep (sim time)."""
+        return self.time_mode == "lockstep"
+
+    def nodes(
+        self, metadata_file: Path | None = None, report_file: Path | None = None
+    ) -> list[tuple[str, str, list[str]]]:
         """(name, executable, ros_args) of the processes: recorder (if any), then motor first.
 
-        ``metadata_file`` is the JSON the recorder writes as its ``ncs_testbed.run`` record.
+        ``metadata_file`` is the JSON the recorder writes as its ``ncs_testbed.run`` record;
+        ``report_file`` the JSON the lockstep time owner writes at the end (lockstep only).
+        In lockstep every node runs with ``use_sim_time``, the relays are told their message
+        type (nothing is discovered once sim time stands still), and the set-point step is at
+        t = 0 (a step at a wall-clock moment would not be reproducible).
         """
         p = _param
-        common = self._common()
+        lockstep = ["-p", "use_sim_time:=true", "-p", "time_mode:=lockstep"]
+        common = [*(lockstep if self.lockstep else []), *self._common()]
+        relay_common = common
+        if self.lockstep:
+            relay_common = ["-p", "message_type:=sensor_msgs/msg/JointState", *common]
+        setpoint = self.setpoint if self.lockstep else self.initial_setpoint
         motor = [
             "-p", f"motor:={self.motor}",
             "-p", f"rate_hz:={p(float(self.rate_hz))}",
@@ -194,19 +223,19 @@ class LoopSpec:
             "-p", f"kp:={p(float(self.kp))}",
             "-p", f"ki:={p(float(self.ki))}",
             "-p", f"integrator:={self.integrator}",
-            "-p", f"setpoint:={p(float(self.initial_setpoint))}",
+            "-p", f"setpoint:={p(float(setpoint))}",
             "-p", f"diagnostics_period:={p(float(self.diagnostics_period))}",
             *common,
         ]  # fmt: skip
         feedback = [
             "-r", "__node:=feedback", *self.feedback.ros_args(),
             "-p", "input_topic:=motor/state", "-p", "output_topic:=controller/measurement",
-            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *common,
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *relay_common,
         ]  # fmt: skip
         feedforward = [
             "-r", "__node:=feedforward", *self.feedforward.ros_args(),
             "-p", "input_topic:=controller/command", "-p", "output_topic:=motor/command",
-            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *common,
+            "-p", f"statistics_period:={p(float(self.diagnostics_period))}", *relay_common,
         ]  # fmt: skip
         recorder = []
         if self.record:
@@ -216,15 +245,29 @@ class LoopSpec:
             ]  # fmt: skip
             if metadata_file is not None:
                 args += ["-p", f"metadata_file:={metadata_file}"]
+            if self.lockstep:
+                args += lockstep
             # First, so that it is subscribing by the time the loop's topics appear.
             recorder = [("recorder", "recorder", args)]
-        return [
+        loop = [
             *recorder,
             ("dc_motor_sim", "dc_motor_sim", motor),
             ("pi_controller", "pi_controller", controller),
             ("feedback", "delay_relay", feedback),
             ("feedforward", "delay_relay", feedforward),
         ]
+        if not self.lockstep:
+            return loop
+        names = ",".join(f"'/{name}'" for name, _, _ in loop)
+        owner = [
+            "-p", f"participants:=[{names}]",
+            "-p", f"duration:={p(float(self.duration))}",
+            "-p", f"window:={p(float(self.lockstep_window))}",
+            "-p", f"timeout:={p(float(self.lockstep_timeout))}",
+        ]  # fmt: skip
+        if report_file is not None:
+            owner += ["-p", f"report_file:={report_file}"]
+        return [("lockstep_clock", "lockstep_clock", owner), *loop]
 
     def realtime_prefix(self) -> list[str]:
         """``chrt -f N``, so that each node and all its threads run under SCHED_FIFO.

@@ -1,0 +1,132 @@
+"""Run the loop once in lockstep: start every process, wait for the time owner, tear down.
+
+Unlike a wall-clock run, the launcher joins no DDS domain itself: the time owner
+(``lockstep_clock``) drives the run and ends it at the simulated ``duration``, the recorder writes
+every loop message at its exact time, and this module only supervises the processes. That keeps
+it cheap to run many lockstep runs side by side (each in its own ``ROS_DOMAIN_ID``), as the onset
+search and the gain sweep do.
+"""
+
+from __future__ import annotations
+
+import json
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ncs_testbed.ros.environment import claim_domain, ros_environment
+from ncs_testbed.ros.loop import LoopSpec, SpecError
+from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
+
+__all__ = ["LockstepRun", "LockstepRunError", "run_lockstep"]
+
+_POLL_S = 0.05
+OWNER = "lockstep_clock"
+
+
+class LockstepRunError(RuntimeError):
+    """A lockstep run failed; the message names the node and quotes its last output."""
+
+
+@dataclass
+class LockstepRun:
+    """The outcome of one lockstep run."""
+
+    spec: LoopSpec
+    out_dir: Path
+    domain: int
+    mcap: Path | None
+    report: dict[str, Any] = field(default_factory=dict)  # the time owner's report
+    exit_codes: dict[str, int | None] = field(default_factory=dict)
+    wall_time_s: float = 0.0
+
+
+def _describe(child: ChildProcess) -> str:
+    return (
+        f"node {child.name} exited with code {child.returncode()}; its last output "
+        f"({child.log_path}):\n{child.log_tail()}"
+    )
+
+
+def run_lockstep(
+    spec: LoopSpec,
+    out_dir: Path,
+    *,
+    domain: int | None = None,
+    stop: threading.Event | None = None,
+    wall_limit_s: float | None = None,
+) -> LockstepRun:
+    """Run ``spec`` (time_mode lockstep) to its end and return where everything went.
+
+    Parameters
+    ----------
+    spec : LoopSpec
+        The loop; ``spec.time_mode`` must be ``"lockstep"``. Recorded when ``spec.record`` is set.
+    out_dir : pathlib.Path
+        Run folder (logs, ROS logs, the owner's report, the run metadata).
+    domain : int, optional
+        ROS_DOMAIN_ID to claim (default: any free one).
+    stop : threading.Event, optional
+        Set it to end the run early (raises LockstepRunError, "interrupted").
+    wall_limit_s : float, optional
+        Last-resort bound on the wall time (default: generous, from the duration); the time
+        owner's own timeouts normally end a stuck run long before.
+
+    Raises
+    ------
+    SpecError
+        For an invalid spec (before anything starts).
+    LockstepRunError
+        If a node exits, the time owner aborts (naming the silent node), or the run is stopped.
+    """
+    spec.validate()
+    if not spec.lockstep:
+        raise SpecError("run_lockstep needs time_mode = 'lockstep'")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    metadata_file = None
+    if spec.record:
+        from ncs_testbed.run_metadata import run_metadata
+
+        metadata_file = out_dir / "run_metadata.json"
+        metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))
+    report_file = out_dir / "lockstep_report.json"
+    report_file.unlink(missing_ok=True)
+    limit = wall_limit_s if wall_limit_s is not None else 120.0 + 30.0 * spec.duration
+    t0 = time.monotonic()
+    with claim_domain(domain) as dom:
+        env = ros_environment(dom, out_dir / "ros_log", localhost_only=True)
+        with ProcessGroup(out_dir / "logs") as group:
+            rt = spec.realtime_prefix()
+            for name, exe, args in spec.nodes(metadata_file, report_file):
+                group.start(name, exe, args, env, prefix=rt)
+            owner = next(c for c in group.children if c.name == OWNER)
+            error = None
+            while error is None:
+                if owner.returncode() is not None:
+                    if owner.returncode() != 0:
+                        error = _describe(owner)
+                    break
+                failed = group.failed()
+                if failed is not None:
+                    error = _describe(failed)
+                elif stop is not None and stop.is_set():
+                    error = "interrupted"
+                elif time.monotonic() - t0 > limit:
+                    error = f"the run took longer than {limit:g} s of wall time; logs in {out_dir}"
+                else:
+                    time.sleep(_POLL_S)
+            codes = group.shutdown()
+    if error is not None:
+        raise LockstepRunError(error)
+    report = json.loads(report_file.read_text()) if report_file.is_file() else {}
+    return LockstepRun(
+        spec,
+        out_dir,
+        dom,
+        Path(spec.record) if spec.record else None,
+        report,
+        codes,
+        time.monotonic() - t0,
+    )
