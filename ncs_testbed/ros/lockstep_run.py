@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -57,6 +58,7 @@ def run_lockstep(
     domain: int | None = None,
     stop: threading.Event | None = None,
     wall_limit_s: float | None = None,
+    on_started: Callable[[ProcessGroup], None] | None = None,
 ) -> LockstepRun:
     """Run ``spec`` (time_mode lockstep) to its end and return where everything went.
 
@@ -73,6 +75,8 @@ def run_lockstep(
     wall_limit_s : float, optional
         Last-resort bound on the wall time (default: generous, from the duration); the time
         owner's own timeouts normally end a stuck run long before.
+    on_started : callable, optional
+        Called with the process group once every process is started (fault injection in tests).
 
     Raises
     ------
@@ -102,6 +106,8 @@ def run_lockstep(
             for name, exe, args in spec.nodes(metadata_file, report_file):
                 group.start(name, exe, args, env, prefix=rt)
             owner = next(c for c in group.children if c.name == OWNER)
+            if on_started is not None:
+                on_started(group)
             error = None
             while error is None:
                 if owner.returncode() is not None:
