@@ -22,7 +22,6 @@ from numbers import Real
 from typing import NamedTuple
 
 import numpy as np
-import scipy.linalg
 
 __all__ = [
     "AYASUN_2013",
@@ -292,6 +291,8 @@ def zoh_discretize(a: np.ndarray, b: np.ndarray, h: float) -> tuple[np.ndarray, 
     block = np.zeros((n + m, n + m))
     block[:n, :n] = a * h
     block[:n, n:] = b2 * h
+    import scipy.linalg  # here, not at the top: it costs the node processes 0.2 s to start
+
     exp_block = scipy.linalg.expm(block)
     phi = exp_block[:n, :n]
     gamma = exp_block[:n, n:]

@@ -30,7 +30,6 @@ from numbers import Real
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
-from scipy.special import erfcx
 
 __all__ = [
     "DELAY_KINDS",
@@ -260,6 +259,8 @@ class NormalDelay:
         if self.std == 0.0:
             return self.mean
         a = self.alpha
+        from scipy.special import erfcx  # here: importing scipy.special costs a relay 0.2 s
+
         return self.mean + self.std * math.sqrt(2.0 / math.pi) / float(erfcx(a / math.sqrt(2.0)))
 
     def min_delay(self) -> float:

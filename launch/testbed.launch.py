@@ -16,6 +16,11 @@ is the controller's reference from its start. For a step like the launcher's, la
 ``setpoint:=0.0`` and publish the step yourself::
 
     ros2 topic pub --once /controller/setpoint std_msgs/msg/Float64 "{data: 10.0}"
+
+``time_mode:=lockstep`` runs the loop in simulated time (every node with ``use_sim_time``, the
+relays told their message type, and a fifth process, the time owner ``lockstep_clock``, which
+ends the run after ``duration`` simulated seconds), as ``ncs-testbed run --time-mode lockstep``
+does without its recorder.
 """
 
 # `launch.launch_description` rather than `from launch import ...`: ruff would take the bare
@@ -36,7 +41,10 @@ ARGUMENTS = {
     "delay_feedback": ("0.0", "constant delay tau_B of the feedback relay, s"),
     "delay_feedforward": ("0.0", "constant delay tau_F of the feedforward relay, s"),
     "params_file": ("", "ROS 2 parameters YAML given to every node (empty: none)"),
+    "time_mode": ("wall", "wall (real time) or lockstep (sim time, with the time owner)"),
+    "duration": ("10.0", "lockstep: simulated length of the run, s"),
 }
+NAMES = ("dc_motor_sim", "pi_controller", "feedback", "feedforward")
 
 # What the launcher passes besides the arguments above (LoopSpec and RelaySpec defaults).
 DIAGNOSTICS_PERIOD = 0.5
@@ -100,8 +108,27 @@ def _nodes(context):
     # later source wins, so the file's values take precedence over the launch arguments
     # (keys: the node names, or /**).
     params_file = LaunchConfiguration("params_file").perform(context)
-    common = [params_file] if params_file else []
+    lockstep = LaunchConfiguration("time_mode").perform(context) == "lockstep"
+    mode = {"use_sim_time": True, "time_mode": "lockstep"} if lockstep else {}
+    common = [mode, *([params_file] if params_file else [])]
+    relay_common = common
+    if lockstep:  # nothing is discovered while sim time stands still
+        relay_common = [{"message_type": "sensor_msgs/msg/JointState"}, *common]
+    owner = []
+    if lockstep:
+        owner = [
+            Node(
+                package=PACKAGE,
+                executable="lockstep_clock",
+                name="lockstep_clock",
+                output="screen",
+                parameters=[
+                    {"participants": [f"/{n}" for n in NAMES], "duration": _double("duration")}
+                ],
+            )
+        ]
     return [
+        *owner,
         Node(
             package=PACKAGE,
             executable="dc_motor_sim",
@@ -125,9 +152,16 @@ def _nodes(context):
             ],
         ),
         # Relay seeds 0 and 1: the launcher's `--seed S` gives 2S and 2S + 1.
-        _relay("feedback", "motor/state", "controller/measurement", "delay_feedback", 0, common),
         _relay(
-            "feedforward", "controller/command", "motor/command", "delay_feedforward", 1, common
+            "feedback", "motor/state", "controller/measurement", "delay_feedback", 0, relay_common
+        ),
+        _relay(
+            "feedforward",
+            "controller/command",
+            "motor/command",
+            "delay_feedforward",
+            1,
+            relay_common,
         ),
     ]
 

@@ -110,7 +110,6 @@ class LockstepClockNode(Node):
         self._hellos: dict[str, Hello] = {}
         self._promise = dict.fromkeys(self._roster, 0)
         self._heard = dict.fromkeys(self._roster, 0.0)
-        self._clock_counts = dict.fromkeys(self._roster, 0)
         self._sent_clocks = 0
         self.grant_ns = 0
         self.gvt_ns = 0
@@ -121,6 +120,7 @@ class LockstepClockNode(Node):
         self._start_wall = 0.0
         self._last_advance = time.monotonic()
         self._last_ping = 0.0
+        self._last_wait_log = time.monotonic()
         self._grants = 0
         self._progress_messages = 0
         self._progress_by_node = dict.fromkeys(self._roster, 0)
@@ -153,7 +153,6 @@ class LockstepClockNode(Node):
         self._progress_messages += 1
         self._progress_by_node[p.node] += 1
         self._heard[p.node] = time.monotonic()
-        self._clock_counts[p.node] = p.clock_count
         if p.promise_ns > self._promise[p.node]:
             self._promise[p.node] = p.promise_ns
             self._advance()
@@ -226,7 +225,10 @@ class LockstepClockNode(Node):
                     self._grants = 1
                     self._publish_clock(self.grant_ns)
                     self.get_logger().info(f"lockstep started: {len(self._roster)} participants")
-                elif now - self._created > self._start_timeout_s:
+                elif now - self._last_wait_log >= 1.0:
+                    self._last_wait_log = now
+                    self.get_logger().info("waiting to start: " + "; ".join(problems))
+                if problems and now - self._created > self._start_timeout_s:
                     raise LockstepAbortError(
                         f"lockstep could not start within {self._start_timeout_s:g} s: "
                         + "; ".join(problems)

@@ -33,6 +33,7 @@ of that sequence. No wall-clock time enters any message of the loop.
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -132,11 +133,10 @@ class LockstepParticipant:
         # Hellos (and, for a node without lockstep outputs, progress) go to the time owner only;
         # announcements go to each output's readers and the owner (ncs_lockstep.protocol).
         self._hello_pub = node.create_publisher(Int64MultiArray, PROGRESS_TOPIC, LOCKSTEP_QOS)
-        self._announce = [
-            node.create_publisher(Int64MultiArray, announce_topic(t), LOCKSTEP_QOS)
+        self._announce_by_topic = {
+            t: node.create_publisher(Int64MultiArray, announce_topic(t), LOCKSTEP_QOS)
             for t in self._outputs
-        ] or [self._hello_pub]
-        self._announce_by_topic = dict(zip(self._outputs, self._announce, strict=False))
+        }
         for stream in self._streams:
             node.create_subscription(
                 Int64MultiArray, announce_topic(stream.topic), self._on_progress, LOCKSTEP_QOS
@@ -185,12 +185,12 @@ class LockstepParticipant:
         outputs = {}
         for topic in self._outputs:
             pub = pubs.get(topic)
-            data = pub.get_subscription_count() if pub is not None else -1
+            data = pub.get_subscription_count() if pub is not None else 0
             outputs[topic] = (data, self._announce_by_topic[topic].get_subscription_count())
         ready = (
             bool(self._ready())
             and self._clock_count > 0
-            and min((n for n, _ in outputs.values()), default=0) >= 0
+            and all(pubs.get(t) is not None for t in self._outputs)
         )
         hello = Hello(self.name, ready, outputs, tuple(self.input_topics))
         self._hello_pub.publish(encode_hello(hello))
@@ -258,9 +258,13 @@ class LockstepParticipant:
             sends,
             dict(self._totals),
         )
-        msg = encode_progress(p)
-        for pub in self._announce:
-            pub.publish(msg)
+        if not self._outputs:
+            self._hello_pub.publish(encode_progress(p))
+        for topic, pub in self._announce_by_topic.items():
+            # Each output's readers get only that output's sends: a reader of two outputs of
+            # one writer then counts every send once.
+            part = replace(p, sends={topic: sends.get(topic, [])}, totals={topic: p.totals[topic]})
+            pub.publish(encode_progress(part))
         self._ack_wanted = False
         self._seq += 1
         self._sends = {t: [] for t in self._outputs}

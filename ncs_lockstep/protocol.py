@@ -85,6 +85,8 @@ def _dim(label: str, size: int, stride: int = 0) -> MultiArrayDimension:
 
 def encode_hello(hello: Hello) -> Int64MultiArray:
     """The message for a :class:`Hello`."""
+    if any(n < 0 or a < 0 for n, a in hello.outputs.values()):
+        raise ValueError(f"matched subscription counts must be >= 0, got {hello.outputs}")
     msg = Int64MultiArray()
     dims = [_dim(hello.node, _HELLO, int(hello.ready))]
     dims += [_dim(f"out:{t}", n, a) for t, (n, a) in hello.outputs.items()]
@@ -95,8 +97,10 @@ def encode_hello(hello: Hello) -> Int64MultiArray:
 
 def encode_progress(p: Progress) -> Int64MultiArray:
     """The message for a :class:`Progress`."""
+    if set(p.sends) - set(p.totals):
+        raise ValueError(f"sends on topics without a total: {sorted(set(p.sends) - set(p.totals))}")
     msg = Int64MultiArray()
-    dims = [_dim(p.node, _PROGRESS, p.seq)]
+    dims = [_dim(p.node, _PROGRESS, p.seq % 2**32)]
     data = [p.promise_ns, p.clock_ns, p.clock_count]
     for topic, total in p.totals.items():
         times = p.sends.get(topic, [])
@@ -126,6 +130,8 @@ def decode(msg: Int64MultiArray) -> Hello | Progress | None:
         data = msg.data
         if len(data) < 3:
             return None
+        if len(data) != 3 + sum(int(d.size) for d in dims[1:]):
+            return None  # truncated or malformed: never half-read
         sends: dict[str, list[int]] = {}
         totals: dict[str, int] = {}
         i = 3

@@ -36,6 +36,7 @@ class InputStream:
         self._messages: deque[object] = deque()
         self._times: deque[int] = deque()
         self._announced = 0
+        self._last_time = -(2**63)
         self.delivered = 0
 
     def add_message(self, message: object) -> bool:
@@ -59,12 +60,22 @@ class InputStream:
                 f"{self.topic} has two lockstep writers ({self.writer} and {writer}); "
                 "lockstep needs exactly one per topic"
             )
-        self._announced += len(times)
-        if total != self._announced:
+        if total != self._announced + len(times):
             raise LockstepError(
                 f"{self.topic}: {writer} announced {total} messages in total, "
-                f"but {self._announced} send times arrived"
+                f"but {self._announced + len(times)} send times arrived"
             )
+        last = self._times[-1] if self._times else self._last_time
+        for t in times:
+            if t < last:
+                raise LockstepError(
+                    f"{self.topic}: {writer} announced a send at {t} ns after one at {last} ns; "
+                    "a lockstep writer sends in time order"
+                )
+            last = t
+        if times:
+            self._last_time = times[-1]
+        self._announced += len(times)
         self._times.extend(times)
         if promise_ns > self.promise_ns:
             self.promise_ns = promise_ns

@@ -53,6 +53,31 @@ def test_run_prints_summary(tmp_path):
     assert not any(_alive(pid) for pid in pids.values())
 
 
+def test_lockstep_run_prints_summary(tmp_path):
+    out = tmp_path / "lockstep"
+    done = subprocess.run(
+        [EXE, "run", "--time-mode", "lockstep", "--delay-feedforward", "0.02",
+         "--duration", "3", "--json", "--out", str(out)],
+        capture_output=True, text=True, timeout=180, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    s = json.loads(done.stdout)
+    # Sim time: every sample at 1 kHz from 0 to 3 s inclusive, none skipped, whatever the load.
+    assert s["samples"] == 3001
+    assert s["max_sample_gap_s"] == pytest.approx(1e-3, abs=1e-12)
+    assert s["time_mode"] == "lockstep"
+    # The configured delay exactly, with nothing added by the middleware.
+    assert s["command_age_median_s"] == pytest.approx(0.02, abs=1e-12)
+    assert s["command_age_p99_s"] == pytest.approx(0.02, abs=1e-12)
+    assert s["response"]["final"] == pytest.approx(10.0, abs=1e-3)
+    assert s["lockstep"]["sim_time_s"] == pytest.approx(3.0)
+    assert s["lockstep"]["real_time_factor"] > 0
+    assert set(s["exit_codes"]) == {"lockstep_clock", "recorder", "dc_motor_sim",
+                                    "pi_controller", "feedback", "feedforward"}  # fmt: skip
+    assert set(s["exit_codes"].values()) == {0}
+    assert (out / "run.mcap").is_file()
+
+
 @pytest.mark.parametrize(
     ("option", "message"),
     [

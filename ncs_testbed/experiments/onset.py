@@ -1,0 +1,235 @@
+"""The observed instability onset of the ROS loop, set beside τ* and τ*_h.
+
+:func:`find_onset` runs the real loop (separate node processes over DDS, each run recorded to
+MCAP) at several delays, fits the dominant mode of each recorded speed, and finds the delay where
+the growth rate σ crosses zero (:func:`ncs_testbed.experiments.search.find_zero_crossing`,
+starting from the sampled-data prediction τ*_h). In lockstep the loop is exactly the one τ*_h
+describes (:mod:`ncs_testbed.sampled`), so the two must agree to the fit's accuracy; in wall mode
+the middleware's latency adds to every configured delay, and is measured and reported.
+
+Document 000 (§4.2, Figs. 4–6) verified one point by simulation: τ* = 0.04713 s against an
+observed 0.04726 s (0.28 %); its figures show τ = 0.046 s (stable) and 0.048 s (unstable), which
+:data:`THREE_DELAYS` reproduces as fractions of τ*.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+from dc_motor_sim.presets import get_motor
+from ncs_testbed.direct_method import delay_margin
+from ncs_testbed.experiments.runner import RunOutcome, RunSettings, run_at_delay
+from ncs_testbed.experiments.search import SearchError, ZeroCrossing, find_zero_crossing
+from ncs_testbed.loop import loop_equation
+from ncs_testbed.sampled import sampled_delay_margin
+
+__all__ = ["THREE_DELAYS", "OnsetError", "OnsetResult", "find_onset", "predictions"]
+
+# Document 000 §4.2: Fig. 5 at τ = 0.046 s and Fig. 6 at 0.048 s, with τ* = 0.04713 s.
+THREE_DELAYS = (0.046 / 0.04713, 0.048 / 0.04713)
+# Delays (fractions of the onset) of the extra runs for the quality-of-response figure.
+QUALITY_DELAYS = (0.1, 0.3, 0.5, 0.7, 0.9)
+
+
+class OnsetError(RuntimeError):
+    """The onset could not be found (no sign change, or a run whose fit was rejected)."""
+
+
+def predictions(settings: RunSettings) -> dict[str, float]:
+    """τ*, ω_c (continuous) and τ*_h, ω_h (sampled at the run's rate, its PI form)."""
+    motor = get_motor(settings.motor)
+    cont = delay_margin(loop_equation(motor, settings.kp, settings.ki))
+    samp = sampled_delay_margin(
+        motor,
+        settings.kp,
+        settings.ki,
+        h=1.0 / settings.rate_hz,
+        integrator=settings.integrator,
+    )
+    return {
+        "tau_star": cont.tau_star,
+        "omega_c": cont.omega_c,
+        "tau_star_sampled": samp.tau_star_sampled,
+        "omega_sampled": samp.omega,
+    }
+
+
+@dataclass
+class OnsetResult:
+    """What :func:`find_onset` found, and every run it made."""
+
+    settings: RunSettings
+    prediction: dict[str, float]
+    crossing: ZeroCrossing
+    omega_observed: float
+    runs: list[RunOutcome]
+    extra_runs: list[RunOutcome] = field(default_factory=list)
+    wall_time_s: float = 0.0
+
+    @property
+    def tau_observed(self) -> float:
+        """The observed onset, s."""
+        return self.crossing.root
+
+    def latency_extra_s(self) -> float | None:
+        """Wall mode: the median middleware latency over the search runs, s."""
+        values = sorted(r.latency_extra_s for r in self.runs if r.latency_extra_s is not None)
+        return values[len(values) // 2] if values else None
+
+    def as_dict(self) -> dict[str, Any]:
+        """The JSON object of ``ncs-testbed onset --json``."""
+        p = self.prediction
+        tau, tau_h = self.tau_observed, p["tau_star_sampled"]
+        out = {
+            "kp": self.settings.kp,
+            "ki": self.settings.ki,
+            "motor": self.settings.motor,
+            "time_mode": self.settings.time_mode,
+            "sample_period": 1.0 / self.settings.rate_hz,
+            "integrator": self.settings.integrator,
+            "tau_observed": tau,
+            "omega_observed": self.omega_observed,
+            "tau_star": p["tau_star"],
+            "omega_c": p["omega_c"],
+            "tau_star_sampled": tau_h,
+            "omega_sampled": p["omega_sampled"],
+            "rel_diff_tau_star": (tau - p["tau_star"]) / p["tau_star"],
+            "rel_diff_tau_star_sampled": (tau - tau_h) / tau_h,
+            "rel_diff_omega_c": (self.omega_observed - p["omega_c"]) / p["omega_c"],
+            "converged": self.crossing.converged,
+            "bracket": list(self.crossing.bracket),
+            "runs": [r.as_dict() for r in self.runs],
+            "extra_runs": [r.as_dict() for r in self.extra_runs],
+            "wall_time_s": self.wall_time_s,
+            "duration": self.settings.duration,
+        }
+        latency = self.latency_extra_s()
+        if self.settings.time_mode == "wall":
+            out["latency_extra_s"] = latency
+            if latency is not None:
+                shifted = tau + latency
+                out["tau_observed_plus_latency"] = shifted
+                out["rel_diff_tau_plus_latency_sampled"] = (shifted - tau_h) / tau_h
+        return out
+
+
+def default_duration(omega: float) -> tuple[float, float]:
+    """(run length, fit start) in s: about ten periods of the onset mode after one s of start."""
+    period = 2 * math.pi / omega if omega > 0 else 1.0
+    start = max(1.0, 2 * period)
+    return max(4.0, start + 10 * period), start
+
+
+def find_onset(
+    settings: RunSettings,
+    out_dir: Path,
+    *,
+    workers: int = 2,
+    rtol: float = 1e-5,
+    max_runs: int = 10,
+    extras: bool = True,
+) -> OnsetResult:
+    """Find the observed onset τ_obs of the loop that ``settings`` describes.
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The loop (its ``duration`` and ``fit_start`` are used as given).
+    out_dir : pathlib.Path
+        Every run is recorded under ``out_dir/runs/``.
+    workers : int
+        Runs side by side (each in its own ROS_DOMAIN_ID).
+    rtol : float
+        Relative tolerance of the search.
+    max_runs : int
+        Budget of search runs.
+    extras : bool
+        Also run the delays of the three-delay and quality figures.
+
+    Raises
+    ------
+    OnsetError
+        If σ does not change sign, or a run's mode fit is rejected even when run twice as long.
+    """
+    t0 = time.monotonic()
+    prediction = predictions(settings)
+    guess = prediction["tau_star_sampled"]
+    if not math.isfinite(guess):
+        guess = prediction["tau_star"]
+    if not (math.isfinite(guess) and guess > 0):
+        raise OnsetError(f"the loop has no finite delay margin to look near (τ* = {guess})")
+    runs: list[RunOutcome] = []
+    pool = ThreadPoolExecutor(max(1, workers))
+
+    def one(delay: float) -> RunOutcome:
+        out = run_at_delay(settings, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns")
+        if not out.fit.accepted:
+            longer = settings.longer(2.0)
+            out = run_at_delay(longer, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns_x2")
+            if not out.fit.accepted:
+                raise OnsetError(
+                    f"the mode fit of the run at τ = {delay * 1e3:.6g} ms was rejected "
+                    f"(also at twice the length): {out.fit.reason}; recording {out.mcap}"
+                )
+        return out
+
+    def evaluate(delays: Sequence[float]) -> list[float]:
+        batch = list(pool.map(one, delays))
+        runs.extend(batch)
+        return [r.fit.sigma for r in batch]
+
+    try:
+        crossing = find_zero_crossing(
+            evaluate, guess, rtol=rtol, workers=workers, max_evaluations=max_runs
+        )
+        extra: list[RunOutcome] = []
+        if extras:
+            tau_star = prediction["tau_star"]
+            delays = [f * tau_star for f in THREE_DELAYS]
+            delays += [f * crossing.root for f in QUALITY_DELAYS]
+            extra = list(pool.map(one_plain(settings, out_dir), delays))
+    except SearchError as exc:
+        raise OnsetError(str(exc)) from None
+    finally:
+        pool.shutdown(wait=True)
+    return OnsetResult(
+        settings,
+        prediction,
+        crossing,
+        _omega_at(crossing, runs),
+        runs,
+        extra,
+        time.monotonic() - t0,
+    )
+
+
+def one_plain(settings: RunSettings, out_dir: Path):
+    """A run for the figures only: its fit may be rejected (a well-damped response)."""
+
+    def run(delay: float) -> RunOutcome:
+        return run_at_delay(settings, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns")
+
+    return run
+
+
+def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:
+    """ω of the dominant mode at the root: interpolated between the bracketing runs."""
+    a, b = crossing.bracket
+    fits = {r.delay: r.fit for r in runs}
+    if a in fits and b in fits and b != a:
+        w = (crossing.root - a) / (b - a)
+        return (1 - w) * fits[a].omega + w * fits[b].omega
+    nearest = min(runs, key=lambda r: abs(r.delay - crossing.root))
+    return nearest.fit.omega
+
+
+def with_duration(settings: RunSettings, omega: float) -> RunSettings:
+    """``settings`` with the run length and fit start of :func:`default_duration`."""
+    duration, start = default_duration(omega)
+    return replace(settings, duration=duration, fit_start=start)

@@ -1,0 +1,186 @@
+"""One recorded run of the ROS loop at a given delay, and what the onset search needs from it.
+
+A run starts the real node processes (:func:`ncs_testbed.ros.lockstep_run.run_lockstep`, or a
+wall-clock run), records it to MCAP, and then reads the recording back: the dominant mode of the
+speed (:func:`ncs_testbed.experiments.modefit.fit_dominant_mode`), the step-response quality
+(:func:`ncs_testbed.experiments.response.step_quality`) and, in wall mode, the latency the
+middleware added to the configured delay.
+
+The delay τ is split evenly over the two relays, in integer nanoseconds (τ_B = ⌊τ/2⌉ ns,
+τ_F = τ − τ_B), so the loop's total delay is exactly the τ asked for, to the ns.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
+from ncs_testbed.experiments.response import StepQuality, step_quality
+from ncs_testbed.recording.reader import load
+from ncs_testbed.ros.loop import LoopSpec, RelaySpec
+
+__all__ = ["RunOutcome", "RunSettings", "run_at_delay", "split_delay_ns"]
+
+_STATE = "/motor/state"
+_AGE = "/dc_motor_sim/command_age_median_s"
+
+
+def split_delay_ns(delay_s: float) -> tuple[int, int]:
+    """(τ_B, τ_F) in ns for a total delay in s: an even split, exact in the sum."""
+    total = round(delay_s * 1e9)
+    half = total // 2
+    return half, total - half
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """Everything about a run but its delay."""
+
+    kp: float = 0.3
+    ki: float = 1.0
+    integrator: str = "backward"
+    motor: str = "ayasun"
+    rate_hz: float = 1000.0
+    setpoint: float = 10.0
+    time_mode: str = "lockstep"
+    duration: float = 4.0  # s (simulated in lockstep, wall in wall mode)
+    fit_start: float = 1.0  # s after the step: where the mode fit starts
+    omega_trip: float = 1000.0  # rad/s
+
+    def spec(self, delay_s: float, record: Path) -> LoopSpec:
+        """The LoopSpec of a run at total delay ``delay_s`` (s), recorded to ``record``."""
+        tau_b, tau_f = split_delay_ns(delay_s)
+        return LoopSpec(
+            kp=self.kp,
+            ki=self.ki,
+            integrator=self.integrator,
+            motor=self.motor,
+            rate_hz=self.rate_hz,
+            setpoint=self.setpoint,
+            omega_trip=self.omega_trip,
+            time_mode=self.time_mode,
+            duration=self.duration,
+            feedback=RelaySpec(delay=tau_b * 1e-9, seed=0),
+            feedforward=RelaySpec(delay=tau_f * 1e-9, seed=1),
+            record=str(record),
+        )
+
+    def longer(self, factor: float) -> RunSettings:
+        """The same settings with a longer run."""
+        return replace(self, duration=self.duration * factor)
+
+
+@dataclass
+class RunOutcome:
+    """A finished run: its delay, its recording and what was measured from it."""
+
+    delay: float  # s, total, as run (integer ns)
+    mcap: str
+    fit: ModeFit
+    quality: StepQuality | None
+    latency_extra_s: float | None  # wall mode: median command age − configured delay, s
+    wall_time_s: float
+    real_time_factor: float | None
+    t: np.ndarray  # s from the step, uniform
+    speed: np.ndarray  # rad/s
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-ready, without the trace."""
+        return {
+            "delay": self.delay,
+            "sigma": self.fit.sigma,
+            "omega": self.fit.omega,
+            "fit": self.fit.as_dict(),
+            "quality": self.quality.as_dict() if self.quality is not None else None,
+            "latency_extra_s": self.latency_extra_s,
+            "wall_time_s": self.wall_time_s,
+            "real_time_factor": self.real_time_factor,
+            "mcap": self.mcap,
+        }
+
+
+def _speed_trace(
+    path: Path, rate_hz: float, start_ns: int
+) -> tuple[np.ndarray, np.ndarray, float | None]:
+    """Uniform (t, ω) from the step on, and the motor's last median command age (s)."""
+    rec = load(path, [_STATE, "/diagnostics"])
+    state = rec.topics.get(_STATE)
+    if state is None or len(state) < 10:
+        raise RuntimeError(f"{path}: the recording has no speed samples")
+    stamps = state.stamp_ns if state.stamp_ns is not None else state.log_time_ns
+    keep = stamps >= start_ns
+    t = (stamps[keep] - start_ns) * 1e-9
+    y = state.fields["velocity"][keep]
+    h = 1.0 / rate_hz
+    grid = np.arange(0.0, t[-1] + 0.5 * h, h)
+    if len(t) != len(grid) or np.max(np.abs(t - grid[: len(t)])) > 1e-9:
+        # Wall mode: the timer skips ticks now and then; put the samples on the nominal grid.
+        y = np.interp(grid, t, y)
+        t = grid
+    age = None
+    diag = rec.topics.get("/diagnostics")
+    if diag is not None and _AGE in diag.fields:
+        ages = diag.fields[_AGE][np.isfinite(diag.fields[_AGE])]
+        age = float(ages[-1]) if ages.size else None
+    return t, y, age
+
+
+def _run_wall(spec: LoopSpec, out_dir: Path) -> tuple[int, float | None]:
+    """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s."""
+    from ncs_testbed.ros.loop import running_loop  # rclpy only for wall runs
+
+    with running_loop(spec, out_dir) as loop:
+        mon = loop.monitor
+        if not mon.spin_until(
+            lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None, 30.0
+        ):
+            raise RuntimeError(f"the loop did not start within 30 s; logs in {out_dir}")
+        if (failed := loop.group.failed()) is not None:
+            raise RuntimeError(f"{failed.name} exited: {failed.log_tail()}")
+        start = mon.step_setpoint(spec.setpoint)
+        mon.spin_for(spec.duration)
+    return start, None
+
+
+def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOutcome:
+    """Run the loop at total delay ``delay_s`` (s), record it in ``out_dir``, and measure it.
+
+    Raises
+    ------
+    ncs_testbed.ros.lockstep_run.LockstepRunError, RuntimeError
+        If the run fails (a node exits, the time owner aborts).
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    mcap = out_dir / "run.mcap"
+    spec = settings.spec(delay_s, mcap)
+    t0 = time.monotonic()
+    rtf = None
+    if settings.time_mode == "lockstep":
+        from ncs_testbed.ros.lockstep_run import run_lockstep
+
+        result = run_lockstep(spec, out_dir)
+        start_ns = 0
+        rtf = result.report.get("real_time_factor")
+    else:
+        start_ns, _ = _run_wall(spec, out_dir)
+    wall = time.monotonic() - t0
+    t, y, age = _speed_trace(mcap, settings.rate_hz, start_ns)
+    # Past 90 % of the trip speed the motor is about to trip (then held at 0 V): not a mode.
+    saturated = np.abs(y) >= 0.9 * settings.omega_trip
+    fit = fit_dominant_mode(t, y, t_start=settings.fit_start, saturated=saturated)
+    try:
+        quality = step_quality(t, y, reference=settings.setpoint)
+    except ValueError:
+        quality = None
+    tau_b, tau_f = split_delay_ns(delay_s)
+    configured = (tau_b + tau_f) * 1e-9
+    latency = None
+    if settings.time_mode == "wall" and age is not None and math.isfinite(age):
+        latency = age - configured
+    return RunOutcome(configured, str(mcap), fit, quality, latency, wall, rtf, t, y)
