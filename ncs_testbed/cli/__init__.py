@@ -7,11 +7,29 @@ import sys
 from collections.abc import Sequence
 
 from ncs_testbed import __version__
-from ncs_testbed.cli import approximations, inspect_cmd, margin, replay_cmd, run, table
+from ncs_testbed.cli import (
+    approximations,
+    inspect_cmd,
+    margin,
+    onset_cmd,
+    replay_cmd,
+    run,
+    sweep_cmd,
+    table,
+)
 
 __all__ = ["main"]
 
-_SUBCOMMANDS = (margin, table, approximations, run, replay_cmd, inspect_cmd)
+_SUBCOMMANDS = (
+    margin,
+    table,
+    approximations,
+    run,
+    onset_cmd,
+    sweep_cmd,
+    replay_cmd,
+    inspect_cmd,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

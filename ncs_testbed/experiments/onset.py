@@ -102,6 +102,8 @@ class OnsetResult:
             "rel_diff_tau_star": (tau - p["tau_star"]) / p["tau_star"],
             "rel_diff_tau_star_sampled": (tau - tau_h) / tau_h,
             "rel_diff_omega_c": (self.omega_observed - p["omega_c"]) / p["omega_c"],
+            "rel_diff_omega_sampled": (self.omega_observed - p["omega_sampled"])
+            / p["omega_sampled"],
             "converged": self.crossing.converged,
             "bracket": list(self.crossing.bracket),
             "runs": [r.as_dict() for r in self.runs],
@@ -119,11 +121,16 @@ class OnsetResult:
         return out
 
 
-def default_duration(omega: float) -> tuple[float, float]:
-    """(run length, fit start) in s: about ten periods of the onset mode after one s of start."""
+def default_duration(omega: float, periods: int = 10) -> tuple[float, float]:
+    """(run length, fit start) in s: ``periods`` periods of the onset mode after the start.
+
+    The fit starts after max(1 s, two periods), when the step's fast transient is gone; a
+    noise-free lockstep record resolves σ to about 1e-6 1/s over a few periods, so the sweep
+    uses 6 and the single onset (whose runs are also the figures) 10.
+    """
     period = 2 * math.pi / omega if omega > 0 else 1.0
     start = max(1.0, 2 * period)
-    return max(4.0, start + 10 * period), start
+    return max(3.0, start + periods * period), start
 
 
 def find_onset(
@@ -229,7 +236,7 @@ def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:
     return nearest.fit.omega
 
 
-def with_duration(settings: RunSettings, omega: float) -> RunSettings:
+def with_duration(settings: RunSettings, omega: float, periods: int = 10) -> RunSettings:
     """``settings`` with the run length and fit start of :func:`default_duration`."""
-    duration, start = default_duration(omega)
+    duration, start = default_duration(omega, periods)
     return replace(settings, duration=duration, fit_start=start)

@@ -1,0 +1,134 @@
+"""``ncs-testbed onset``: find the observed instability onset and set it beside τ* and τ*_h."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+from dataclasses import replace
+from datetime import datetime
+from pathlib import Path
+
+from ncs_testbed.cli._common import emit_json
+from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
+from ncs_testbed.experiments.runner import RunSettings
+from ncs_testbed.ros.lockstep_run import LockstepRunError
+from pi_controller.law import INTEGRATORS
+
+__all__ = ["register", "run"]
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add the ``onset`` subparser."""
+    p = sub.add_parser(
+        "onset",
+        help="find the delay at which the ROS loop goes unstable, against τ* and τ*_h",
+        description="Run the loop (separate ROS 2 processes over DDS, each run recorded to MCAP) "
+        "at several delays, fit the dominant mode of the recorded speed, and solve σ(τ) = 0 "
+        "by bracketing and secant steps.",
+    )
+    p.add_argument("--kp", type=float, default=0.3, help="proportional gain (0.3)")
+    p.add_argument("--ki", type=float, default=1.0, help="integral gain (1.0)")
+    p.add_argument("--motor", default="ayasun", help="motor preset (ayasun)")
+    p.add_argument("--time-mode", choices=("lockstep", "wall"), default="lockstep")
+    p.add_argument("--sample-period", type=float, default=1e-3, help="h, s (0.001)")
+    p.add_argument("--integrator", choices=INTEGRATORS, default="backward")
+    p.add_argument("--out", default=None, help="output folder (default results/onset-<time>)")
+    p.add_argument(
+        "--workers", type=int, default=None, help="runs side by side (default: CPU count)"
+    )
+    p.add_argument(
+        "--duration", type=float, default=None, help="length of each run, s (default: ~10 periods)"
+    )
+    p.add_argument("--rtol", type=float, default=1e-5, help="relative tolerance (1e-5)")
+    p.add_argument("--max-runs", type=int, default=10, help="budget of search runs (10)")
+    p.add_argument(
+        "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
+    )
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.set_defaults(run=run)
+
+
+def settings_from_args(args: argparse.Namespace) -> RunSettings:
+    """The run settings the options describe (raises ValueError on bad values)."""
+    for name in ("kp", "ki", "sample_period", "rtol"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value >= 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be a finite number >= 0")
+    if not 1 / 20000 <= args.sample_period <= 1.0:
+        raise ValueError("--sample-period must be in [5e-5, 1] s")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError("--workers must be >= 1")
+    settings = RunSettings(
+        kp=args.kp,
+        ki=args.ki,
+        integrator=args.integrator,
+        motor=args.motor,
+        rate_hz=1.0 / args.sample_period,
+        time_mode=args.time_mode,
+    )
+    pred = predictions(settings)
+    settings = with_duration(settings, pred["omega_sampled"] or pred["omega_c"])
+    if args.duration is not None:
+        if not (math.isfinite(args.duration) and args.duration > settings.fit_start + 1):
+            raise ValueError(f"--duration must be > {settings.fit_start + 1:g} s")
+        settings = replace(settings, duration=args.duration)
+    return settings
+
+
+def run(args: argparse.Namespace) -> int:
+    """Find the onset, write the report, print the comparison."""
+    settings = settings_from_args(args)
+    from ncs_testbed.experiments.report import write_onset_report  # matplotlib only here
+
+    out = Path(args.out or f"results/onset-{datetime.now():%Y%m%d-%H%M%S}")
+    workers = args.workers or os.cpu_count() or 1
+    try:
+        result = find_onset(
+            settings,
+            out,
+            workers=workers,
+            rtol=args.rtol,
+            max_runs=args.max_runs,
+            extras=not args.no_figures,
+        )
+    except (OnsetError, LockstepRunError, RuntimeError) as exc:
+        print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
+        return 1
+    files = write_onset_report(result, out) if not args.no_figures else {}
+    d = result.as_dict()
+    d["files"] = {k: str(v) for k, v in files.items()}
+    if args.json:
+        emit_json(d)
+    else:
+        print(_as_text(d, out))
+    return 0
+
+
+def _as_text(d: dict, out: Path) -> str:
+    def ms(v: float) -> str:
+        return f"{v * 1e3:.6f} ms"
+
+    lines = [
+        f"Onset of the loop Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']}), "
+        f"{d['time_mode']}, h = {d['sample_period'] * 1e3:g} ms, {d['integrator']}:",
+        f"  τ_obs  = {ms(d['tau_observed'])}   ω_obs = {d['omega_observed']:.4f} rad/s"
+        + ("" if d["converged"] else "   (not converged)"),
+        f"  τ*     = {ms(d['tau_star'])}   ω_c   = {d['omega_c']:.4f} rad/s   "
+        f"τ_obs − τ*   = {d['rel_diff_tau_star'] * 100:+.4f} %",
+        f"  τ*_h   = {ms(d['tau_star_sampled'])}   ω_h   = {d['omega_sampled']:.4f} rad/s   "
+        f"τ_obs − τ*_h = {d['rel_diff_tau_star_sampled'] * 100:+.4f} %",
+        f"  ω_obs − ω_c = {d['rel_diff_omega_c'] * 100:+.4f} %",
+    ]
+    if d["time_mode"] == "wall" and d.get("latency_extra_s") is not None:
+        lines.append(
+            f"  middleware latency {d['latency_extra_s'] * 1e3:.3f} ms: τ_obs + latency = "
+            f"{ms(d['tau_observed_plus_latency'])}, "
+            f"{d['rel_diff_tau_plus_latency_sampled'] * 100:+.4f} % from τ*_h"
+        )
+    lines.append(
+        f"  {len(d['runs'])} search runs (+{len(d['extra_runs'])} for the figures) in "
+        f"{d['wall_time_s']:.1f} s; report: {out / 'report.md'}"
+    )
+    return "\n".join(lines)
