@@ -112,18 +112,32 @@ def find_zero_crossing(
     estimate = _secant(*bracket())
     moved = abs(estimate - guess)
     converged = False
+    frac = 0.1
+    kept = (None, 0)  # the bracket end that survived the last rounds, and how many times
     while len(points) < max_evaluations:
+        before = bracket()
         if workers >= 2:
-            # Two points astride the estimate, a small fraction of the last move apart: the next
+            # Two points astride the estimate, a fraction of the last move apart: the next
             # bracket is then tight whichever way the estimate errs.
-            step = max(0.1 * moved, 2 * rtol * estimate)
+            step = max(frac * moved, 2 * rtol * estimate)
             batch = [estimate - step, estimate + step]
         else:
             batch = [estimate]
         run(batch[: max_evaluations - len(points)])
-        if bracket() is None:  # a σ of exactly 0 or a non-monotone σ: keep what is known
+        after = bracket()
+        if after is None:  # a σ of exactly 0 or a non-monotone σ: keep what is known
             break
-        new = _secant(*bracket())
+        lo, hi = after
+        if workers >= 2 and not batch[0] <= lo[0] < hi[0] <= batch[-1]:
+            frac = min(4 * frac, 0.5)  # the pair missed the root: widen the next one
+        # Illinois: an end kept twice in a row has its σ halved in the secant, so that a
+        # curved σ cannot pin one end and slow the convergence to linear.
+        same = lo if lo == before[0] else hi if hi == before[1] else None
+        kept = (same, kept[1] + 1) if same is not None and same == kept[0] else (same, 1)
+        scale = 0.5 ** max(0, kept[1] - 1) if kept[0] is not None else 1.0
+        lo_w = (lo[0], lo[1] * scale) if kept[0] == lo else lo
+        hi_w = (hi[0], hi[1] * scale) if kept[0] == hi else hi
+        new = _secant(lo_w, hi_w)
         moved = abs(new - estimate)
         estimate = new
         if moved <= rtol * abs(new):

@@ -1,0 +1,59 @@
+"""The main job end to end: ``ncs-testbed onset`` in lockstep, as the README's first command runs it.
+
+Real node processes over DDS, every run recorded; the observed onset must match the exact
+sampled-data margin τ*_h of the loop as run to 0.05 %, and its frequency the crossing frequency
+ω_c of document 000 to 0.5 % (the issue's tolerances). In lockstep the recordings are
+noise-free and deterministic, so the mode fit resolves σ to about 1e-6 1/s, which puts τ_obs
+within about 1e-8 s of the true crossing: the tolerances have a wide margin, but a loop that ran
+the wrong timing (a delay rounded to the 1 ms grid, a command applied one sample late) moves the
+onset by 0.5–2 % and fails them.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ncs_testbed.recording.reader import load
+
+pytestmark = pytest.mark.integration
+
+EXE = str(Path(sys.executable).parent / "ncs-testbed")
+
+
+def test_lockstep_onset_matches_tau_star_h(tmp_path):
+    out = tmp_path / "onset"
+    done = subprocess.run(
+        [EXE, "onset", "--json", "--out", str(out)],
+        capture_output=True, text=True, timeout=600, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    d = json.loads(done.stdout)
+    assert d["time_mode"] == "lockstep"
+    assert d["sample_period"] == 1e-3
+    assert d["integrator"] == "backward"
+    assert d["converged"]
+    assert abs(d["tau_observed"] - d["tau_star_sampled"]) <= 5e-4 * d["tau_star_sampled"]
+    assert abs(d["omega_observed"] - d["omega_c"]) <= 5e-3 * d["omega_c"]
+    # The references themselves: document 000's τ* and ω_c (physical constants), and τ*_h.
+    assert d["tau_star"] == pytest.approx(0.047123, abs=1e-6)
+    assert d["omega_c"] == pytest.approx(18.944, abs=1e-3)
+    assert d["tau_star_sampled"] == pytest.approx(0.046556, abs=1e-6)
+    # A bracket of opposite signs around the answer, from real runs.
+    lo, hi = d["bracket"]
+    assert lo <= d["tau_observed"] <= hi
+    sigmas = {r["delay"]: r["sigma"] for r in d["runs"]}
+    assert sigmas[lo] < 0 < sigmas[hi]
+    # Every run is a readable recording of the loop.
+    for r in d["runs"]:
+        rec = load(r["mcap"], ["/motor/state"])
+        assert rec.report.complete
+        assert len(rec.topics["/motor/state"]) > 3000
+    # The report and its figures.
+    for name in ("report.md", "onset.json", "three_delays.png", "sigma.png", "quality.png"):
+        assert (out / name).is_file(), name
+    assert "τ*_h" in (out / "report.md").read_text()
