@@ -44,8 +44,11 @@ def bench_one(repeats: int, base: Path) -> None:
     """Print the wall time of the search alone and of the main job."""
     print("# one onset, Kp = 0.3, Ki = 1.0, lockstep, h = 1 ms (wall s, median of repeats)")
     print(f"{'case':28s} {'wall s':>8s} {'min':>7s} {'max':>7s} {'runs':>5s} {'|Δτ|/τ*_h':>11s}")
-    for figures, name, target in ((False, "search only", ONE_TARGET_S),
-                                  (True, "main job (figures, report)", MAIN_JOB_TARGET_S)):  # fmt: skip
+    cases = (
+        (False, "search only", ONE_TARGET_S),
+        (True, "main job (figures, report)", MAIN_JOB_TARGET_S),
+    )
+    for figures, name, target in cases:
         walls, gaps, runs = [], [], []
         for i in range(repeats):
             wall, d = _onset(base / f"{'main' if figures else 'search'}{i}", figures)
