@@ -1,4 +1,4 @@
-"""The main job end to end: ``ncs-testbed onset`` in lockstep, as the README's first command runs it.
+"""The main job end to end: ``ncs-testbed onset`` in lockstep, as the README's first command.
 
 Real node processes over DDS, every run recorded; the observed onset must match the exact
 sampled-data margin τ*_h of the loop as run to 0.05 %, and its frequency the crossing frequency
