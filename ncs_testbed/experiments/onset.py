@@ -151,7 +151,7 @@ def find_onset(
     out_dir : pathlib.Path
         Every run is recorded under ``out_dir/runs/``.
     workers : int
-        Runs side by side (each in its own ROS_DOMAIN_ID).
+        Runs side by side (each in its own ROS_DOMAIN_ID); wall-mode runs go one at a time.
     rtol : float
         Relative tolerance of the search.
     max_runs : int
@@ -172,6 +172,10 @@ def find_onset(
     if not (math.isfinite(guess) and guess > 0):
         raise OnsetError(f"the loop has no finite delay margin to look near (τ* = {guess})")
     runs: list[RunOutcome] = []
+    if settings.time_mode == "wall":
+        # Real-time runs one at a time: side by side they would load each other's timing (and
+        # the launcher's monitor joins each run's domain through the process environment).
+        workers = 1
     pool = ThreadPoolExecutor(max(1, workers))
 
     def one(delay: float) -> RunOutcome:
