@@ -3,11 +3,12 @@
 Design (measured before choosing, see ``shared/DESIGN.md``)
 -----------------------------------------------------------
 A *next-event barrier* (the time owner advances ``/clock`` to the next event and waits for every
-node's acknowledgement) costs one round trip through all nodes per distinct event time, about
-200 µs with four nodes here, and the loop has two to three event times per 1 kHz sample: about
-real time, short of the 3× goal. A *lookahead window* with one barrier per window needs the
-messages to carry their due time, and cannot work when the delay is split over both relays
-(the chain motor → relay → controller → relay → motor crosses a window boundary inside it).
+node's acknowledgement) costs one round trip through all nodes per distinct event time: about
+200 µs with four participants on this machine (DESIGN.md's measurement), and the loop has two to
+three event times per 1 kHz sample, so it runs at about real time, short of the 3× goal. A
+*lookahead window* with one barrier per window needs the messages to carry their due time, and
+a window-wide barrier deadlocks when the delay is split over both relays (the chain motor →
+relay → controller → relay → motor then crosses the window boundary inside it).
 
 This module uses the conservative scheme of parallel discrete-event simulation (Chandy–Misra–
 Bryant): each node announces a **promise** P, "I will never send a message earlier than P",
@@ -19,6 +20,11 @@ minimum delay after its inputs (promise S + d_min), and the controller answers a
 (promise S). So the promises climb the loop by the loop's total lookahead on every lap, for
 example 47 samples per lap at τ = 47 ms and 1 kHz, with four small progress messages per lap
 and no central barrier at all; with zero delay they still climb by one sample per lap.
+Measured here (``benchmarks/bench_lockstep.py``, 1 kHz, τ = 47 ms, recording on): 3.4–3.8 times
+faster than real time. Two variants were measured and dropped: one progress topic shared by all
+nodes (every node then decodes every other's messages: about 15 % slower than one announcement
+topic per output) and announcing every 12 or 24 messages within a lap (slower, and far more
+variable).
 
 The time owner (:mod:`ncs_lockstep.owner`) publishes ``/clock`` as a **grant** G: no node
 processes an event at or after G. It moves G forward as the smallest promise of all nodes (the

@@ -33,10 +33,25 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
     -------
     dict
         Response figures of the speed from t = 0 (the set-point step), the exact command ages
-        (arrival − stamp), per-relay message counts, and the time owner's report.
+        (arrival − stamp), per-relay message counts (received and released exactly, from the
+        recording; lost and dropped as of each relay's last diagnostics), and the time owner's
+        report.
     """
     spec = run.spec
-    rec = load(run.mcap, _LOOP)
+    rec = load(run.mcap, [*_LOOP, "/diagnostics"])
+    diag = rec.topics.get("/diagnostics")
+
+    def last(key: str) -> int | float | None:
+        """A node's counter at its last diagnostics (published every diagnostics_period)."""
+        if diag is None or key not in diag.fields:
+            return None
+        values = diag.fields[key][np.isfinite(diag.fields[key])]
+        return (
+            None
+            if not values.size
+            else (int(values[-1]) if values[-1].is_integer() else float(values[-1]))
+        )
+
     state, measurement = rec.topics.get("/motor/state"), rec.topics.get("/controller/measurement")
     command, applied = rec.topics.get("/controller/command"), rec.topics.get("/motor/command")
     n = {
@@ -68,22 +83,22 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
         "command_age_p99_s": age_p99,
         # Exactly 0 for constant delays: no middleware latency enters sim time.
         "latency_extra_s": None if age_median is None else age_median - configured,
-        "watchdog_expiries": None,
+        "watchdog_expiries": last("/dc_motor_sim/watchdog_expiries"),
         "tripped": None,
         "nodes": {
             "feedback": {
                 "received": n["/motor/state"],
                 "released": n["/controller/measurement"],
-                "lost": None,
-                "dropped_overflow": None,
-                "dropped_stale": None,
+                "lost": last("/feedback/lost"),
+                "dropped_overflow": last("/feedback/dropped_overflow"),
+                "dropped_stale": last("/feedback/dropped_stale"),
             },
             "feedforward": {
                 "received": n["/controller/command"],
                 "released": n["/motor/command"],
-                "lost": None,
-                "dropped_overflow": None,
-                "dropped_stale": None,
+                "lost": last("/feedforward/lost"),
+                "dropped_overflow": last("/feedforward/dropped_overflow"),
+                "dropped_stale": last("/feedforward/dropped_stale"),
             },
         },
         "lockstep": {**run.report, "launcher_wall_time_s": run.wall_time_s},
