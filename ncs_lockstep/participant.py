@@ -22,8 +22,8 @@ example 47 samples per lap at τ = 47 ms and 1 kHz, with four small progress mes
 and no central barrier at all; with zero delay they still climb by one sample per lap.
 Measured here (``benchmarks/bench_lockstep.py``, 1 kHz, τ = 47 ms, recording on): 3.4–3.8 times
 faster than real time. Two variants were measured and dropped: one progress topic shared by all
-nodes (every node then decodes every other's messages: about 15 % slower than one announcement
-topic per output) and announcing every 12 or 24 messages within a lap (slower, and far more
+nodes (every node then decodes every other's messages: 2.7–3.1× against 3.6–3.8× with one
+announcement topic per output) and announcing every 12 or 24 messages within a lap (slower, and far more
 variable).
 
 The time owner (:mod:`ncs_lockstep.owner`) publishes ``/clock`` as a **grant** G: no node

@@ -4,7 +4,7 @@ A node announces what it sent on a lockstep topic X on ``X/_lockstep`` (:func:`a
 which only X's readers and the time owner subscribe to; a node without lockstep outputs (the
 recorder) sends its progress, and every node its hello, on ``/lockstep/progress``, which only
 the time owner reads. (A single shared topic was measured first: every node then decodes every
-other node's messages, and the run was about 15 % slower.)
+other node's messages, and the loop ran at 2.7–3.1× real time instead of 3.6–3.8×.)
 
 No custom message type can be built here (the package is pure Python, with no rosidl step), so
 the protocol uses a standard one. Both kinds of message name their sender in
