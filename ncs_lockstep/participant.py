@@ -23,8 +23,8 @@ and no central barrier at all; with zero delay they still climb by one sample pe
 Measured here (``benchmarks/bench_lockstep.py``, 1 kHz, τ = 47 ms, recording on): 3.4–3.8 times
 faster than real time. Two variants were measured and dropped: one progress topic shared by all
 nodes (every node then decodes every other's messages: 2.7–3.1× against 3.6–3.8× with one
-announcement topic per output) and announcing every 12 or 24 messages within a lap (slower, and far more
-variable).
+announcement topic per output), and announcing every 12 or 24 messages within a lap (slower,
+and far more variable).
 
 The time owner (:mod:`ncs_lockstep.owner`) publishes ``/clock`` as a **grant** G: no node
 processes an event at or after G. It moves G forward as the smallest promise of all nodes (the

@@ -41,7 +41,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration", type=float, default=None, help="length of each run, s (default: ~10 periods)"
     )
-    p.add_argument("--rtol", type=float, default=1e-5, help="relative tolerance (1e-5)")
+    p.add_argument(
+        "--rtol",
+        type=float,
+        default=None,
+        help="relative tolerance (1e-5 in lockstep; 2e-3 in wall mode, about the spread that "
+        "timer jitter gives σ)",
+    )
     p.add_argument("--max-runs", type=int, default=10, help="budget of search runs (10)")
     p.add_argument(
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
@@ -52,6 +58,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def settings_from_args(args: argparse.Namespace) -> RunSettings:
     """The run settings the options describe (raises ValueError on bad values)."""
+    if args.rtol is None:
+        args.rtol = 1e-5 if args.time_mode == "lockstep" else 2e-3
     for name in ("kp", "ki", "sample_period", "rtol"):
         value = getattr(args, name)
         if not (math.isfinite(value) and value >= 0):

@@ -231,7 +231,7 @@ def _run(
             return 130
         if failed is not None or not started or not mon.traces["command"]:
             return _abort(loop, failed, f"the loop did not start within {args.startup_timeout} s")
-        if spec.record and not _recorder_ready(mon, args.startup_timeout, stop):
+        if spec.record and not mon.wait_for_recorder(args.startup_timeout, stop):
             print("ncs-testbed run: warning: the recorder has not subscribed to every topic",
                   file=sys.stderr)  # fmt: skip
         start_ns = mon.step_setpoint(spec.setpoint)
@@ -298,17 +298,6 @@ def _run_lockstep(spec: LoopSpec, args: argparse.Namespace, out: Path, stop) -> 
             f"{report.get('real_time_factor', float('nan')):.2f}"
         )
     return 0
-
-
-def _recorder_ready(mon, timeout_s: float, stop: threading.Event) -> bool:
-    """Wait until the recorder records every loop topic (/clock exists only in lockstep)."""
-
-    def ready() -> bool:
-        d = mon.diagnostics.get("/recorder", {})
-        pending = {t for t in str(d.get("pending") or "").split(",") if t}
-        return stop.is_set() or ("messages" in d and pending <= {"/clock"})
-
-    return mon.spin_until(ready, timeout_s) and not stop.is_set()
 
 
 def _abort(loop, failed, reason: str) -> int:

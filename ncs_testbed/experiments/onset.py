@@ -241,6 +241,12 @@ def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:
 
 
 def with_duration(settings: RunSettings, omega: float, periods: int = 10) -> RunSettings:
-    """``settings`` with the run length and fit start of :func:`default_duration`."""
+    """``settings`` with the run length and fit start of :func:`default_duration`.
+
+    The onset mode is looked for within 0.6–1.5 times the predicted crossing frequency: near the
+    onset its frequency moves by well under 10 % (ω = 19.03 to 18.91 rad/s from 0.99 to 1.01·τ*_h
+    for the reference loop), while a fit to wall-clock jitter can otherwise pick a spurious mode.
+    """
     duration, start = default_duration(omega, periods)
-    return replace(settings, duration=duration, fit_start=start)
+    band = (0.6 * omega, 1.5 * omega) if omega > 0 and math.isfinite(omega) else None
+    return replace(settings, duration=duration, fit_start=start, omega_band=band)

@@ -52,6 +52,9 @@ class RunSettings:
     duration: float = 4.0  # s (simulated in lockstep, wall in wall mode)
     fit_start: float = 1.0  # s after the step: where the mode fit starts
     omega_trip: float = 1000.0  # rad/s
+    # Only a mode in this band (rad/s) counts as the onset mode: about the predicted crossing
+    # frequency (set by onset.with_duration). None: any oscillatory mode.
+    omega_band: tuple[float, float] | None = None
 
     def spec(self, delay_s: float, record: Path) -> LoopSpec:
         """The LoopSpec of a run at total delay ``delay_s`` (s), recorded to ``record``."""
@@ -143,6 +146,8 @@ def _run_wall(spec: LoopSpec, out_dir: Path) -> tuple[int, float | None]:
             raise RuntimeError(f"the loop did not start within 30 s; logs in {out_dir}")
         if (failed := loop.group.failed()) is not None:
             raise RuntimeError(f"{failed.name} exited: {failed.log_tail()}")
+        # The step must be in the recording too (the recorder subscribes as topics appear).
+        mon.wait_for_recorder(30.0)
         start = mon.step_setpoint(spec.setpoint)
         mon.spin_for(spec.duration)
     return start, None
@@ -173,7 +178,9 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
     t, y, age = _speed_trace(mcap, settings.rate_hz, start_ns)
     # Past 90 % of the trip speed the motor is about to trip (then held at 0 V): not a mode.
     saturated = np.abs(y) >= 0.9 * settings.omega_trip
-    fit = fit_dominant_mode(t, y, t_start=settings.fit_start, saturated=saturated)
+    fit = fit_dominant_mode(
+        t, y, t_start=settings.fit_start, saturated=saturated, omega_band=settings.omega_band
+    )
     try:
         quality = step_quality(t, y, reference=settings.setpoint)
     except ValueError:

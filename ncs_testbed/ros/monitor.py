@@ -158,6 +158,20 @@ class LoopMonitor:
             raise TimeoutError(f"no diagnostics from {name} within {timeout_s} s")
         return self.diagnostics[name]
 
+    def wait_for_recorder(self, timeout_s: float, stop=None) -> bool:
+        """Wait until the recorder records every loop topic (``/clock`` exists only in lockstep).
+
+        Returns False on timeout (or when ``stop``, a threading.Event, is set).
+        """
+
+        def ready() -> bool:
+            d = self.diagnostics.get("/recorder", {})
+            pending = {t for t in str(d.get("pending") or "").split(",") if t}
+            done = "messages" in d and pending <= {"/clock"}
+            return done or (stop is not None and stop.is_set())
+
+        return self.spin_until(ready, timeout_s) and not (stop is not None and stop.is_set())
+
     def close(self) -> None:
         """Destroy the node and shut the private context down."""
         self.executor.shutdown()

@@ -57,3 +57,22 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
     for name in ("report.md", "onset.json", "three_delays.png", "sigma.png", "quality.png"):
         assert (out / name).is_file(), name
     assert "τ*_h" in (out / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_wall_onset_plus_latency_is_near_tau_star_h(tmp_path):
+    """Real time: the middleware's latency adds to every configured delay, so the configured
+    onset is below τ*_h by about that latency (1.8–2 ms here). Timer jitter spreads σ by about
+    ±0.05 1/s between runs (about ±0.4 ms of delay), so the bound is 3 % (1.4 ms), not 0.05 %.
+    Slow (about 70 s of real time): run with ``-m slow``."""
+    done = subprocess.run(
+        [EXE, "onset", "--time-mode", "wall", "--no-figures", "--json", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=900, check=False,
+    )  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    d = json.loads(done.stdout)
+    assert d["time_mode"] == "wall"
+    assert d["latency_extra_s"] > 0  # the middleware adds, never subtracts
+    assert (
+        abs(d["tau_observed_plus_latency"] - d["tau_star_sampled"]) <= 0.03 * d["tau_star_sampled"]
+    )
