@@ -61,10 +61,13 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
 
 @pytest.mark.slow
 def test_wall_onset_plus_latency_is_near_tau_star_h(tmp_path):
-    """Real time: the middleware's latency adds to every configured delay, so the configured
+    """Real time: τ_obs + the measured latency is within 3 % of τ*_h.
+
+    The middleware's latency adds to every configured delay, so the configured
     onset is below τ*_h by about that latency (1.8–2 ms here). Timer jitter spreads σ by about
     ±0.05 1/s between runs (about ±0.4 ms of delay), so the bound is 3 % (1.4 ms), not 0.05 %.
-    Slow (about 70 s of real time): run with ``-m slow``."""
+    Slow (about 70 s of real time): run with ``-m slow``.
+    """
     done = subprocess.run(
         [EXE, "onset", "--time-mode", "wall", "--no-figures", "--json", "--out", str(tmp_path)],
         capture_output=True, text=True, timeout=900, check=False,
