@@ -53,6 +53,7 @@ def find_zero_crossing(
     workers: int = 2,
     max_evaluations: int = 12,
     bounds: tuple[float, float] = (0.0, math.inf),
+    resolution: float | None = 1e-9,
 ) -> ZeroCrossing:
     """Find τ where σ(τ) changes sign from negative (stable, below) to positive (above).
 
@@ -72,6 +73,9 @@ def find_zero_crossing(
         Budget of σ evaluations.
     bounds : (float, float)
         Delays outside this interval are never evaluated, s.
+    resolution : float or None
+        Delays are evaluated on this grid, s (default 1 ns, the loop's own resolution: the
+        evaluated delay is then exactly the one the runs report).
 
     Raises
     ------
@@ -85,6 +89,8 @@ def find_zero_crossing(
 
     def run(taus: list[float]) -> None:
         taus = [min(max(t, lo_bound), hi_bound) for t in taus]
+        if resolution:
+            taus = [round(t / resolution) * resolution for t in taus]
         sigmas = evaluate(taus)
         points.extend((float(t), float(s)) for t, s in zip(taus, sigmas, strict=True))
 

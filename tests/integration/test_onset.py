@@ -46,8 +46,8 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
     # A bracket of opposite signs around the answer, from real runs.
     lo, hi = d["bracket"]
     assert lo <= d["tau_observed"] <= hi
-    sigmas = {r["delay"]: r["sigma"] for r in d["runs"]}
-    assert sigmas[lo] < 0 < sigmas[hi]
+    sigmas = {round(r["delay"] * 1e9): r["sigma"] for r in d["runs"]}  # delays are whole ns
+    assert sigmas[round(lo * 1e9)] < 0 < sigmas[round(hi * 1e9)]
     # Every run is a readable recording of the loop.
     for r in d["runs"]:
         rec = load(r["mcap"], ["/motor/state"])
