@@ -118,22 +118,25 @@ def _as_text(d: dict, out: Path) -> str:
     def ms(v: float) -> str:
         return f"{v * 1e3:.6f} ms"
 
+    def pct(v: float) -> str:
+        return f"{v * 100:+.1e} %" if abs(v) < 1e-5 else f"{v * 100:+.4f} %"
+
     lines = [
         f"Onset of the loop Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']}), "
         f"{d['time_mode']}, h = {d['sample_period'] * 1e3:g} ms, {d['integrator']}:",
         f"  τ_obs  = {ms(d['tau_observed'])}   ω_obs = {d['omega_observed']:.4f} rad/s"
         + ("" if d["converged"] else "   (not converged)"),
         f"  τ*     = {ms(d['tau_star'])}   ω_c   = {d['omega_c']:.4f} rad/s   "
-        f"τ_obs − τ*   = {d['rel_diff_tau_star'] * 100:+.4f} %",
+        f"τ_obs − τ*   = {pct(d['rel_diff_tau_star'])}",
         f"  τ*_h   = {ms(d['tau_star_sampled'])}   ω_h   = {d['omega_sampled']:.4f} rad/s   "
-        f"τ_obs − τ*_h = {d['rel_diff_tau_star_sampled'] * 100:+.4f} %",
-        f"  ω_obs − ω_c = {d['rel_diff_omega_c'] * 100:+.4f} %",
+        f"τ_obs − τ*_h = {pct(d['rel_diff_tau_star_sampled'])}",
+        f"  ω_obs − ω_c = {pct(d['rel_diff_omega_c'])}",
     ]
     if d["time_mode"] == "wall" and d.get("latency_extra_s") is not None:
         lines.append(
             f"  middleware latency {d['latency_extra_s'] * 1e3:.3f} ms: τ_obs + latency = "
             f"{ms(d['tau_observed_plus_latency'])}, "
-            f"{d['rel_diff_tau_plus_latency_sampled'] * 100:+.4f} % from τ*_h"
+            f"{pct(d['rel_diff_tau_plus_latency_sampled'])} from τ*_h"
         )
     lines.append(
         f"  {len(d['runs'])} search runs (+{len(d['extra_runs'])} for the figures) in "

@@ -18,7 +18,10 @@ def _ms(v: float | None, digits: int = 4) -> str:
 
 
 def _pct(v: float | None) -> str:
-    return "n/a" if v is None or not math.isfinite(v) else f"{v * 100:+.4f} %"
+    """A relative difference in %, in e-notation when it is below 0.001 %."""
+    if v is None or not math.isfinite(v):
+        return "n/a"
+    return f"{v * 100:+.1e} %" if abs(v) < 1e-5 else f"{v * 100:+.4f} %"
 
 
 def write_onset_report(result: OnsetResult, out_dir: Path) -> dict[str, Path]:
