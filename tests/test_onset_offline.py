@@ -129,3 +129,35 @@ def test_bad_options_are_refused_before_any_run(argv, message, capsys, tmp_path)
     assert main([*argv, "--out", str(tmp_path / "o")]) == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_sweep_skips_points_already_done_and_keeps_going_after_a_failure(tmp_path, monkeypatch):
+    """Resume and robustness of the sweep's bookkeeping (the runs themselves are replaced)."""
+    import ncs_testbed.experiments.sweep as sweep
+
+    done = tmp_path / "points" / point_key(0.3, 1.0) / "onset.json"
+    done.parent.mkdir(parents=True)
+    done.write_text(json.dumps({"kp": 0.3, "ki": 1.0, "tau_observed": 0.0465}))
+    cut = tmp_path / "points" / point_key(0.5, 1.0) / "onset.json"
+    cut.parent.mkdir(parents=True)
+    cut.write_text('{"kp": 0.5, "ki"')  # cut short by a crash: run again
+    calls = []
+
+    def fake(base, kp, ki, out, rtol):
+        calls.append((kp, ki))
+        if ki == 2.0:
+            return {"kp": kp, "ki": ki, "error": "σ did not change sign"}
+        return {"kp": kp, "ki": ki, "tau_observed": 0.03}
+
+    monkeypatch.setattr(sweep, "_run_point", fake)
+    seen = []
+    rows = sweep.run_sweep(
+        [(0.3, 1.0), (0.5, 1.0), (0.5, 2.0), (0.3, 1.0)], tmp_path, workers=2, progress=seen.append
+    )
+    assert sorted(calls) == [(0.5, 1.0), (0.5, 2.0)]  # the done point is skipped, once
+    assert [(r["kp"], r["ki"]) for r in rows] == [(0.3, 1.0), (0.5, 1.0), (0.5, 2.0)]
+    assert sorted(seen) == [point_key(0.5, 1.0), point_key(0.5, 2.0)]
+    table = (tmp_path / "sweep.csv").read_text().splitlines()
+    assert table[0].split(",") == list(COLUMNS)
+    assert len(table) == 4
+    assert "σ did not change sign" in table[3]

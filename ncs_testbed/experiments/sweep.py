@@ -77,6 +77,7 @@ def _row(result: dict[str, Any]) -> dict[str, Any]:
 def _run_point(base: RunSettings, kp: float, ki: float, out: Path, rtol: float) -> dict[str, Any]:
     settings = replace(base, kp=kp, ki=ki)
     t0 = time.monotonic()
+    pred: dict[str, float] = {}
     try:
         pred = predictions(settings)
         settings = with_duration(settings, pred["omega_sampled"], periods=6)
@@ -85,8 +86,7 @@ def _run_point(base: RunSettings, kp: float, ki: float, out: Path, rtol: float) 
         d["runs"] = len(result.runs)
     except (OnsetError, RuntimeError, ValueError) as exc:
         # Recorded, not raised: one bad point must not stop a 45-minute sweep.
-        d = {"kp": kp, "ki": ki, "error": str(exc), "wall_time_s": time.monotonic() - t0}
-        d.update(pred if "pred" in locals() else {})
+        d = {"kp": kp, "ki": ki, "error": str(exc), "wall_time_s": time.monotonic() - t0, **pred}
     (out / "onset.json").parent.mkdir(parents=True, exist_ok=True)
     (out / "onset.json").write_text(json.dumps(finite_or_none(d), indent=2))
     return d
