@@ -84,11 +84,15 @@ def _controller_params(path: Path) -> list[str]:
         for record in make_reader(f).iter_metadata():
             if record.name == "ncs_testbed.run":
                 controller = json.loads(record.metadata["controller"])
-                return [
+                params = [
                     "-p", f"kp:={float(controller['kp'])!r}",
                     "-p", f"ki:={float(controller['ki'])!r}",
                     "-p", f"integrator:={controller['integrator']}",
                 ]  # fmt: skip
+                # A lockstep run has its set-point from t = 0 (no step on the topic to replay).
+                if record.metadata.get("time_mode") == "lockstep":
+                    params += ["-p", f"setpoint:={float(controller['setpoint'])!r}"]
+                return params
     raise RecordingError(f"{path} has no ncs_testbed.run metadata: the gains are unknown")
 
 

@@ -76,6 +76,18 @@ def test_lockstep_run_prints_summary(tmp_path):
                                     "pi_controller", "feedback", "feedforward"}  # fmt: skip
     assert set(s["exit_codes"].values()) == {0}
     assert (out / "run.mcap").is_file()
+    # The controller regression check works on a lockstep recording too: its set-point is the
+    # run's from t = 0 (taken from the run metadata), so the replayed law gives the recorded
+    # commands up to a constant offset (measurements the replay itself loses at its start) and
+    # a spread bounded as for wall runs (tests/integration/test_recording.py).
+    check = subprocess.run(
+        [EXE, "replay", str(out / "run.mcap"), "--check-controller", "--json"],
+        capture_output=True, text=True, timeout=180, check=False,
+    )  # fmt: skip
+    assert check.returncode == 0, check.stderr
+    c = json.loads(check.stdout)
+    assert c["matched"] >= 0.8 * c["recorded"]
+    assert c["spread_outside_steps"] <= 0.05
 
 
 @pytest.mark.parametrize(
