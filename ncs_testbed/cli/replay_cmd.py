@@ -41,6 +41,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--delay)",
     )
     p.add_argument(
+        "--wait-for-subscribers",
+        type=int,
+        default=0,
+        metavar="N",
+        help="before playing, also wait (up to 30 s) until every replayed topic has at least N "
+        "matched subscribers (default 0: only --delay)",
+    )
+    p.add_argument(
         "--check-controller",
         action="store_true",
         help="feed the recorded measurements to a live pi_controller (isolated domain) and "
@@ -77,6 +85,14 @@ def run(args: argparse.Namespace) -> int:
         executor.add_node(node)
         end = time.monotonic() + max(0.0, args.delay)
         while time.monotonic() < end and not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+        wanted, end = max(0, args.wait_for_subscribers), time.monotonic() + 30.0
+        while (
+            wanted
+            and any(p.get_subscription_count() < wanted for p in replayer.publishers.values())
+            and time.monotonic() < end
+            and not stop.is_set()
+        ):
             executor.spin_once(timeout_sec=0.05)
         stats = replayer.play(executor, stop, loop=args.loop).summary()
     finally:

@@ -223,7 +223,8 @@ def test_replay_timing_at_rate_1(tmp_path):
                 QoSProfile(depth=1000),
             )  # fmt: skip
             proc = subprocess.Popen(
-                [EXE, "replay", str(out), "--json"],
+                # Wait for this listener: on a loaded machine discovery can outlast --delay.
+                [EXE, "replay", str(out), "--json", "--wait-for-subscribers", "1"],
                 env=env,
                 stdout=subprocess.PIPE,
                 stderr=subprocess.PIPE,
