@@ -53,6 +53,7 @@ from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from dc_motor_sim.watchdog import CommandWatchdog
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
+from ncs_lockstep.protocol import FOREVER_NS
 from ncs_lockstep.streams import LockstepError
 
 # What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
@@ -354,7 +355,7 @@ class DCMotorNode(Node):
         A sample at the arrival instant itself is taken first; ω and i_a are continuous, so the
         order does not change it (the timing contract of :mod:`ncs_testbed.sampled`).
         """
-        self._samples_through(t_ns, 2**63 - 1)
+        self._samples_through(t_ns, FOREVER_NS)
         self._apply_command(msg, t_ns)
 
     def _lockstep_advance(self, safe_ns: int, grant_ns: int) -> int:

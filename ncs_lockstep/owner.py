@@ -110,7 +110,6 @@ class LockstepClockNode(Node):
         self._hellos: dict[str, Hello] = {}
         self._promise = dict.fromkeys(self._roster, 0)
         self._heard = dict.fromkeys(self._roster, 0.0)
-        self._sent_clocks = 0
         self.grant_ns = 0
         self.gvt_ns = 0
         self.started = False
@@ -135,7 +134,6 @@ class LockstepClockNode(Node):
         msg = ClockMsg()
         msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
         self._clock_pub.publish(msg)
-        self._sent_clocks += 1
 
     def _on_progress(self, msg: Int64MultiArray) -> None:
         p = decode(msg)

@@ -135,7 +135,6 @@ class LockstepParticipant:
         self._ack_wanted = False
         self._published_promise = -1
         self._seq = 0
-        self._unannounced = 0
         # Hellos (and, for a node without lockstep outputs, progress) go to the time owner only;
         # announcements go to each output's readers and the owner (ncs_lockstep.protocol).
         self._hello_pub = node.create_publisher(Int64MultiArray, PROGRESS_TOPIC, LOCKSTEP_QOS)
@@ -174,7 +173,6 @@ class LockstepParticipant:
         overlap gains on two cores.)
         """
         self._sends[topic].append(time_ns)
-        self._unannounced += 1
 
     @property
     def input_topics(self) -> list[str]:
@@ -242,7 +240,7 @@ class LockstepParticipant:
         promise = self._advance(safe, self.grant_ns)
         if promise > self.promise_ns:
             self.promise_ns = promise
-        pending = self._unannounced > 0
+        pending = any(self._sends.values())
         complete = all(s.complete for s in self._streams)
         moved = self.promise_ns - self._published_promise
         worth = moved >= self._min_step_ns or self.promise_ns >= self.grant_ns
@@ -274,5 +272,4 @@ class LockstepParticipant:
         self._ack_wanted = False
         self._seq += 1
         self._sends = {t: [] for t in self._outputs}
-        self._unannounced = 0
         self._published_promise = self.promise_ns

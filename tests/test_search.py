@@ -42,8 +42,9 @@ def test_finds_the_root_to_the_tolerance(workers):
     assert len(z.evaluations) == sum(len(b) for b in log)
     # The first batch is the bracket around the guess, evaluated side by side.
     assert log[0] == pytest.approx([0.04713 * 0.99, 0.04713 * 1.01])
-    if workers == 2:
-        assert all(len(b) == 2 for b in log[1:] if len(b) > 1) or len(log) > 1
+    # The guess (τ*) lies 1.2 % above the root, outside the ±1 % bracket: one expansion step,
+    # then secant steps, one run each with one worker, two astride the estimate with two.
+    assert [len(b) for b in log[1:]] == [1] + [workers] * (len(log) - 2)
 
 
 def test_guess_far_off_is_bracketed_by_expanding():

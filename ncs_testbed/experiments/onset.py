@@ -178,11 +178,14 @@ def find_onset(
         workers = 1
     pool = ThreadPoolExecutor(max(1, workers))
 
+    def plain(delay: float, suffix: str = "") -> RunOutcome:
+        folder = out_dir / "runs" / f"tau_{round(delay * 1e9)}ns{suffix}"
+        return run_at_delay(settings.longer(2.0) if suffix else settings, delay, folder)
+
     def one(delay: float) -> RunOutcome:
-        out = run_at_delay(settings, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns")
+        out = plain(delay)
         if not out.fit.accepted:
-            longer = settings.longer(2.0)
-            out = run_at_delay(longer, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns_x2")
+            out = plain(delay, "_x2")
             if not out.fit.accepted:
                 raise OnsetError(
                     f"the mode fit of the run at τ = {delay * 1e3:.6g} ms was rejected "
@@ -204,7 +207,8 @@ def find_onset(
             tau_star = prediction["tau_star"]
             delays = [f * tau_star for f in THREE_DELAYS]
             delays += [f * crossing.root for f in QUALITY_DELAYS]
-            extra = list(pool.map(one_plain(settings, out_dir), delays))
+            # Runs for the figures only: their fit may be rejected (a well-damped response).
+            extra = list(pool.map(plain, delays))
     except SearchError as exc:
         raise OnsetError(str(exc)) from None
     finally:
@@ -218,15 +222,6 @@ def find_onset(
         extra,
         time.monotonic() - t0,
     )
-
-
-def one_plain(settings: RunSettings, out_dir: Path):
-    """A run for the figures only: its fit may be rejected (a well-damped response)."""
-
-    def run(delay: float) -> RunOutcome:
-        return run_at_delay(settings, delay, out_dir / "runs" / f"tau_{round(delay * 1e9)}ns")
-
-    return run
 
 
 def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:

@@ -158,7 +158,7 @@ def write_sweep_report(
         i, j = kps.index(r["kp"]), kis.index(r["ki"])
         for k, g in grids.items():
             v = r.get(k)
-            g[i, j] = v if isinstance(v, (int, float)) and v is not None else np.nan
+            g[i, j] = v if isinstance(v, (int, float)) else np.nan
     files = {
         "margin_table": plot_margin_table(
             out_dir / "margin_table.png",

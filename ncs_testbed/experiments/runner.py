@@ -109,10 +109,10 @@ class RunOutcome:
 
 
 def _speed_trace(
-    path: Path, rate_hz: float, start_ns: int
+    path: Path, rate_hz: float, start_ns: int, *, with_age: bool
 ) -> tuple[np.ndarray, np.ndarray, float | None]:
-    """Uniform (t, ω) from the step on, and the motor's last median command age (s)."""
-    rec = load(path, [_STATE, "/diagnostics"])
+    """Uniform (t, ω) from the step on, and (``with_age``) the motor's last median command age."""
+    rec = load(path, [_STATE, "/diagnostics"] if with_age else [_STATE])
     state = rec.topics.get(_STATE)
     if state is None or len(state) < 10:
         raise RuntimeError(f"{path}: the recording has no speed samples")
@@ -134,7 +134,7 @@ def _speed_trace(
     return t, y, age
 
 
-def _run_wall(spec: LoopSpec, out_dir: Path) -> tuple[int, float | None]:
+def _run_wall(spec: LoopSpec, out_dir: Path) -> int:
     """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s."""
     from ncs_testbed.ros.loop import running_loop  # rclpy only for wall runs
 
@@ -150,7 +150,7 @@ def _run_wall(spec: LoopSpec, out_dir: Path) -> tuple[int, float | None]:
         mon.wait_for_recorder(30.0)
         start = mon.step_setpoint(spec.setpoint)
         mon.spin_for(spec.duration)
-    return start, None
+    return start
 
 
 def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOutcome:
@@ -173,9 +173,10 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
         start_ns = 0
         rtf = result.report.get("real_time_factor")
     else:
-        start_ns, _ = _run_wall(spec, out_dir)
+        start_ns = _run_wall(spec, out_dir)
     wall = time.monotonic() - t0
-    t, y, age = _speed_trace(mcap, settings.rate_hz, start_ns)
+    wall_mode = settings.time_mode == "wall"
+    t, y, age = _speed_trace(mcap, settings.rate_hz, start_ns, with_age=wall_mode)
     # Past 90 % of the trip speed the motor is about to trip (then held at 0 V): not a mode.
     saturated = np.abs(y) >= 0.9 * settings.omega_trip
     fit = fit_dominant_mode(
@@ -188,6 +189,6 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
     tau_b, tau_f = split_delay_ns(delay_s)
     configured = (tau_b + tau_f) * 1e-9
     latency = None
-    if settings.time_mode == "wall" and age is not None and math.isfinite(age):
+    if wall_mode and age is not None and math.isfinite(age):
         latency = age - configured
     return RunOutcome(configured, str(mcap), fit, quality, latency, wall, rtf, t, y)

@@ -159,7 +159,6 @@ def run_sweep(
                 pass  # a file cut by a crash: run the point again
         todo.append((kp, ki))
     bar = _Progress(len(grid), len(results))
-    lock = threading.Lock()
     with ThreadPoolExecutor(max(1, workers)) as pool:
         futures = {}
         for kp, ki in todo:
@@ -168,11 +167,11 @@ def run_sweep(
             folder = out_dir / "points" / point_key(kp, ki)
             futures[pool.submit(_run_point, base, kp, ki, folder, rtol)] = (kp, ki)
         for fut in as_completed(futures):
+            # Collected in this thread only, as the points finish: no lock needed.
             kp, ki = futures[fut]
-            with lock:
-                results[(kp, ki)] = fut.result()
-                _write_table(out_dir, [results[p] for p in grid if p in results])
-                (progress or bar.update)(point_key(kp, ki))
+            results[(kp, ki)] = fut.result()
+            _write_table(out_dir, [results[p] for p in grid if p in results])
+            (progress or bar.update)(point_key(kp, ki))
             if stop is not None and stop.is_set():
                 for other in futures:
                     other.cancel()

@@ -216,6 +216,8 @@ def test_lockstep_decays_below_and_grows_above_tau_star_h(tmp_path):
     # a noise-free 5 s window resolves σ to far better than 0.01 1/s.
     assert lo.sigma < -0.02
     assert hi.sigma > 0.02
+    # ω moves by about 0.3 % over ±1 % of τ (19.03 to 18.91 rad/s): 2 % leaves room, while a fit
+    # to another mode (the next one is far from ω_h) would fail it.
     assert lo.omega == pytest.approx(margin.omega, rel=0.02)
 
 
