@@ -48,8 +48,8 @@ setup(
             "dc_motor_sim = dc_motor_sim.node:main",
             "pi_controller = pi_controller.node:main",
             "delay_relay = delay_relay.node:main",
-            "recorder = ncs_testbed.recording.node:main",
-            "replay = ncs_testbed.recording.replay:main",
+            "recorder = ncs_testbed.ros.recorder:main",
+            "replay = ncs_testbed.ros.replay:main",
             "lockstep_clock = ncs_lockstep.owner:main",
         ]
     },

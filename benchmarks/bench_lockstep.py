@@ -32,7 +32,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
-from ncs_testbed.ros.loop import LoopSpec, RelaySpec
+from ncs_testbed.spec import LoopSpec, RelaySpec
 
 MESSAGES_PER_SAMPLE = 4
 RTF_TARGET_1KHZ = 3.0

@@ -10,11 +10,11 @@ import platform
 
 from _timing import median_seconds  # benchmarks/ is on sys.path when a script runs
 
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.frequency import frequency_margins
-from ncs_testbed.loop import paper_equation
-from ncs_testbed.spectral import crosscheck
-from ncs_testbed.table import delay_margin_table
+from ncs_testbed.margins.characteristic import paper_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.frequency import frequency_margins
+from ncs_testbed.margins.spectral import crosscheck
+from ncs_testbed.margins.table import delay_margin_table
 
 
 def main() -> None:

@@ -15,9 +15,9 @@ import platform
 from _timing import median_seconds  # benchmarks/ is on sys.path when a script runs
 
 from dc_motor_sim.model import AYASUN_2013
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.sampled import sampled_delay_margin, sampled_loop_matrix, spectral_radius
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.sampled import sampled_delay_margin, sampled_loop_matrix, spectral_radius
 from pi_controller.law import INTEGRATORS
 
 KP, KI = 0.3, 1.0

@@ -353,7 +353,7 @@ class DCMotorNode(Node):
         """Lockstep: the samples up to the command's arrival first, then the command.
 
         A sample at the arrival instant itself is taken first; ω and i_a are continuous, so the
-        order does not change it (the timing contract of :mod:`ncs_testbed.sampled`).
+        order does not change it (the timing contract of :mod:`ncs_testbed.margins.sampled`).
         """
         self._samples_through(t_ns, FOREVER_NS)
         self._apply_command(msg, t_ns)

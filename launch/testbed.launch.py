@@ -9,7 +9,7 @@ Topology (all names relative, so ``__ns`` and remappings apply)::
     motor/command <-- feedforward (tau_F) <-- controller/command <----------------------+
 
 The node names, topics and parameter values are those that ``ncs-testbed run`` passes with its
-default options (``ncs_testbed/ros/loop.py``, ``LoopSpec.nodes()``). One difference: the
+default options (``ncs_testbed/ros/launcher.py``, ``LoopSpec.nodes()``). One difference: the
 launcher starts the controller with ``setpoint`` 0 and publishes the step (``--setpoint``,
 default 10 rad/s) on ``controller/setpoint`` once the loop runs; here the ``setpoint`` argument
 is the controller's reference from its start. For a step like the launcher's, launch with

@@ -193,7 +193,7 @@ class PIControllerNode(Node):
             if time_mode == "lockstep" and values["mode"] != "event":
                 raise ControllerConfigError(
                     "time_mode lockstep runs the law in event mode only (the sampled-data "
-                    "model of ncs_testbed.sampled), not mode=" + repr(values["mode"])
+                    "model of ncs_testbed.margins.sampled), not mode=" + repr(values["mode"])
                 )
             if time_mode == "lockstep" and not self.get_parameter("use_sim_time").value:
                 raise ControllerConfigError("time_mode lockstep needs use_sim_time:=true")

@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq, fsolve
 
-from ncs_testbed.approximations import (
+from ncs_testbed.margins.approximations import (
     ApproximationLimit,
     approximation_table,
     cascaded_lag,
     pade,
     stability_limit,
 )
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 # Document 000, §4.1 Step 1 (Kp = 0.3, Ki = 1.0).
 AYASUN = QuasiPolynomial.from_descending([1.0, 28.583, 60.404, 0.0], [608.948, 2029.826])
@@ -25,7 +25,7 @@ AYASUN = QuasiPolynomial.from_descending([1.0, 28.583, 60.404, 0.0], [608.948, 2
 def exact_margin(qp: QuasiPolynomial, omega0: float, tau0: float) -> tuple[float, float]:
     """(ω, τ) with Δ(jω, τ) = 0 from fsolve on Re Δ = Im Δ = 0, scaled by |P(jω)|.
 
-    Independent of the direct method and of ncs_testbed.frequency: the two real equations
+    Independent of the direct method and of ncs_testbed.margins.frequency: the two real equations
     |P| = |Q| and the phase condition are the real and imaginary parts of one complex one.
     """
 
@@ -284,10 +284,10 @@ def test_stability_limit_refuses_bad_input():
 )
 def test_pade6_agrees_with_frequency_margins(qp):
     # Two independent routes to the delay margin: the Padé(6) polynomial's τ-scan and the
-    # gain-crossover search of ncs_testbed.frequency. Padé(6)'s own error is ≤ 1e-13 relative
-    # here (ω_cτ* ≤ 0.9), so they agree to 1e-11. The resonant loop (document 002, eq. 2.8,
+    # gain-crossover search of ncs_testbed.margins.frequency. Padé(6)'s own error is ≤ 1e-13
+    # relative here (ω_cτ* ≤ 0.9), so they agree to 1e-11. The resonant loop (document 002, eq. 2.8,
     # two crossovers) checks that the scan stops at the first, destabilising one.
-    from ncs_testbed.frequency import frequency_margins
+    from ncs_testbed.margins.frequency import frequency_margins
 
     m = frequency_margins(qp)
     limit, omega = stability_limit(qp, "pade", 6, 5.0 * m.delay_margin)

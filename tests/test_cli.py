@@ -124,7 +124,7 @@ def test_approximations(capsys):
 
 def test_margin_sample_period_adds_tau_star_sampled(capsys):
     from dc_motor_sim.model import AYASUN_2013
-    from ncs_testbed.sampled import sampled_delay_margin
+    from ncs_testbed.margins.sampled import sampled_delay_margin
 
     out = run_json(capsys, "margin", "--sample-period", "0.001", "--integrator", "tustin",
                    "--json")  # fmt: skip

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from ncs_testbed.direct_method import delay_margin, w_polynomial
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
-from ncs_testbed.spectral import rightmost_roots
+from ncs_testbed.margins.direct_method import delay_margin, w_polynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.spectral import rightmost_roots
 
 
 def first_order(a: float, b: float) -> QuasiPolynomial:

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from ncs_testbed.frequency import FrequencyMargins, GainCrossover, frequency_margins
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.frequency import FrequencyMargins, GainCrossover, frequency_margins
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 
 def loop(p_ascending, q_ascending) -> QuasiPolynomial:
@@ -125,7 +125,7 @@ def test_lightly_damped_resonance_is_resolved(monkeypatch):
     assert m.crossovers[1].omega - m.crossovers[0].omega == pytest.approx(8e-4 * w0, rel=0.1)
     for x in m.crossovers:
         assert abs(l_of(qp, x.omega)) == pytest.approx(1.0, abs=1e-10)
-    monkeypatch.setattr("ncs_testbed.frequency._RESONANCE_POINTS", 0)
+    monkeypatch.setattr("ncs_testbed.margins.frequency._RESONANCE_POINTS", 0)
     assert frequency_margins(qp).crossovers == ()
 
 

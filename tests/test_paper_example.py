@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from dc_motor_sim.model import AYASUN_2013
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation, paper_equation
-from ncs_testbed.spectral import crosscheck
+from ncs_testbed.margins.characteristic import loop_equation, paper_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.spectral import crosscheck
 
 
 @pytest.fixture(scope="module")

@@ -17,10 +17,10 @@ import numpy as np
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.frequency import frequency_margins
-from ncs_testbed.quasipoly import QuasiPolynomial
-from ncs_testbed.spectral import crosscheck, rightmost_roots
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.frequency import frequency_margins
+from ncs_testbed.margins.quasipoly import QuasiPolynomial
+from ncs_testbed.margins.spectral import crosscheck, rightmost_roots
 
 SETTINGS = settings(
     max_examples=int(os.environ.get("NCS_HYPOTHESIS_EXAMPLES", "40")),

@@ -1,4 +1,4 @@
-"""Sampled-data delay margin τ*_h (ncs_testbed.sampled).
+"""Sampled-data delay margin τ*_h (ncs_testbed.margins.sampled).
 
 The reference loop throughout is document 000's: the Ayasun motor under Kp = 0.3, Ki = 1.0, whose
 continuous margin is τ* = 47.123 ms at ω_c = 18.944 rad/s.
@@ -16,10 +16,10 @@ import scipy.linalg
 
 from dc_motor_sim.model import AYASUN_2013, DCMotorParams, zoh_discretize
 from dc_motor_sim.simulator import MotorSimulator
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.quasipoly import MarginError
-from ncs_testbed.sampled import (
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.quasipoly import MarginError
+from ncs_testbed.margins.sampled import (
     METHODS,
     SampledMargin,
     hold_matrices,

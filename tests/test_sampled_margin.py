@@ -1,6 +1,6 @@
 """τ*_h against the same loop simulated event by event with the cores (the shared semantics).
 
-The sampled-data margin (ncs_testbed.sampled) models: samples at t_k = k·h, the PI law of
+The sampled-data margin (ncs_testbed.margins.sampled) models: samples at t_k = k·h, the PI law of
 pi_controller.law run once per sample with h_k = h, and each command held from its arrival at
 t_k + τ. Here that loop is simulated with the real cores (MotorSimulator, exact between events,
 and PILaw), in integer ns, and its growth or decay is compared with the prediction.
@@ -13,16 +13,16 @@ import pytest
 
 from dc_motor_sim.model import AYASUN_2013
 from dc_motor_sim.simulator import MotorSimulator
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.sampled import sampled_delay_margin, spectral_radius
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.sampled import sampled_delay_margin, spectral_radius
 from pi_controller.law import PILaw
 
 TAU_STAR = delay_margin(loop_equation(AYASUN_2013, 0.3, 1.0)).tau_star
 
 
 def simulate(tau: float, integrator: str, h: float = 1e-3, seconds: float = 20.0) -> np.ndarray:
-    """Speed at the samples of the delayed loop: the semantics of ncs_testbed.sampled."""
+    """Speed at the samples of the delayed loop: the semantics of ncs_testbed.margins.sampled."""
     sim = MotorSimulator(AYASUN_2013)
     law = PILaw(0.3, 1.0, integrator=integrator)
     h_ns, tau_ns = round(h * 1e9), round(tau * 1e9)

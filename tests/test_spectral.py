@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.special import lambertw
 
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
-from ncs_testbed.spectral import crosscheck, rightmost_roots
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.spectral import crosscheck, rightmost_roots
 
 
 def test_scalar_dde_matches_lambert_w():

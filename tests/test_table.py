@@ -4,8 +4,8 @@ import itertools
 
 import pytest
 
-from ncs_testbed.paper import PAPER_KI, PAPER_KP, PAPER_TABLE
-from ncs_testbed.table import KNOWN_DISCREPANCIES, TOLERANCE, delay_margin_table
+from ncs_testbed.margins.paper import PAPER_KI, PAPER_KP, PAPER_TABLE
+from ncs_testbed.margins.table import KNOWN_DISCREPANCIES, TOLERANCE, delay_margin_table
 
 
 @pytest.fixture(scope="module")

@@ -11,8 +11,8 @@ from typing import Any
 import numpy as np
 
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
-from ncs_testbed.loop import loop_equation, paper_equation
-from ncs_testbed.quasipoly import QuasiPolynomial
+from ncs_testbed.margins.characteristic import loop_equation, paper_equation
+from ncs_testbed.margins.quasipoly import QuasiPolynomial
 
 __all__ = ["add_loop_options", "emit_json", "equation_from_args", "finite_or_none"]
 

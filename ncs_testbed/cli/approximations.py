@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from ncs_testbed.approximations import ApproximationLimit, approximation_table
 from ncs_testbed.cli._common import add_loop_options, emit_json, equation_from_args
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.quasipoly import MarginError
+from ncs_testbed.margins.approximations import ApproximationLimit, approximation_table
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.quasipoly import MarginError
 
 __all__ = ["register", "run"]
 

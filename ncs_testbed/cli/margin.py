@@ -10,11 +10,11 @@ import numpy as np
 
 from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_loop_options, emit_json, equation_from_args
-from ncs_testbed.direct_method import DelayMarginResult, delay_margin
-from ncs_testbed.frequency import frequency_margins
-from ncs_testbed.quasipoly import MarginError
-from ncs_testbed.sampled import SampledMargin, sampled_delay_margin
-from ncs_testbed.spectral import CrossCheck, crosscheck
+from ncs_testbed.margins.direct_method import DelayMarginResult, delay_margin
+from ncs_testbed.margins.frequency import frequency_margins
+from ncs_testbed.margins.quasipoly import MarginError
+from ncs_testbed.margins.sampled import SampledMargin, sampled_delay_margin
+from ncs_testbed.margins.spectral import CrossCheck, crosscheck
 from pi_controller.law import DEFAULT_INTEGRATOR, INTEGRATORS
 
 __all__ = ["register", "run"]

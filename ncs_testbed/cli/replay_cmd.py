@@ -14,9 +14,9 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from ncs_testbed.cli._common import emit_json
-from ncs_testbed.recording.check import check_controller
-from ncs_testbed.recording.replay import Replayer
 from ncs_testbed.recording.schema import RecordingError
+from ncs_testbed.ros.controller_check import check_controller
+from ncs_testbed.ros.replay import Replayer
 
 __all__ = ["register", "run"]
 

@@ -16,10 +16,11 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import emit_json, finite_or_none
+from ncs_testbed.ros.launcher import running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
-from ncs_testbed.ros.loop import LoopSpec, RelaySpec, SpecError, running_loop
 from ncs_testbed.ros.summary import status_line, summarize
+from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 
 __all__ = ["parse_model", "register", "run"]
 

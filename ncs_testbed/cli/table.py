@@ -7,8 +7,8 @@ import csv
 import sys
 
 from ncs_testbed.cli._common import emit_json
-from ncs_testbed.paper import PAPER_KP
-from ncs_testbed.table import KNOWN_DISCREPANCIES, TOLERANCE, TableEntry, delay_margin_table
+from ncs_testbed.margins.paper import PAPER_KP
+from ncs_testbed.margins.table import KNOWN_DISCREPANCIES, TOLERANCE, TableEntry, delay_margin_table
 
 __all__ = ["register", "run"]
 

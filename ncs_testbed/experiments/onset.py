@@ -4,7 +4,8 @@
 MCAP) at several delays, fits the dominant mode of each recorded speed, and finds the delay where
 the growth rate σ crosses zero (:func:`ncs_testbed.experiments.search.find_zero_crossing`,
 starting from the sampled-data prediction τ*_h). In lockstep the loop is exactly the one τ*_h
-describes (:mod:`ncs_testbed.sampled`), so the two must agree to the fit's accuracy; in wall mode
+describes (:mod:`ncs_testbed.margins.sampled`), so the two must agree to the fit's accuracy; in
+wall mode
 the middleware's latency adds to every configured delay, and is measured and reported.
 
 Document 000 (§4.2, Figs. 4–6) verified one point by simulation: τ* = 0.04713 s against an
@@ -23,11 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from dc_motor_sim.presets import get_motor
-from ncs_testbed.direct_method import delay_margin
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings, run_at_delay
 from ncs_testbed.experiments.search import SearchError, ZeroCrossing, find_zero_crossing
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.sampled import sampled_delay_margin
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.sampled import sampled_delay_margin
 
 __all__ = ["THREE_DELAYS", "OnsetError", "OnsetResult", "find_onset", "predictions"]
 

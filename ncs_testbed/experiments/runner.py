@@ -23,7 +23,7 @@ import numpy as np
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
 from ncs_testbed.recording.reader import load
-from ncs_testbed.ros.loop import LoopSpec, RelaySpec
+from ncs_testbed.spec import LoopSpec, RelaySpec
 
 __all__ = ["RunOutcome", "RunSettings", "run_at_delay", "split_delay_ns"]
 
@@ -136,7 +136,7 @@ def _speed_trace(
 
 def _run_wall(spec: LoopSpec, out_dir: Path) -> int:
     """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s."""
-    from ncs_testbed.ros.loop import running_loop  # rclpy only for wall runs
+    from ncs_testbed.ros.launcher import running_loop  # rclpy only for wall runs
 
     with running_loop(spec, out_dir) as loop:
         mon = loop.monitor

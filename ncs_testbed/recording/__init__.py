@@ -5,7 +5,7 @@
 :mod:`~ncs_testbed.recording.writer` (:class:`BagWriter`),
 :mod:`~ncs_testbed.recording.reader` (:func:`load`, :func:`messages`, :func:`read_report`,
 tolerant of files cut by a crash) and :mod:`~ncs_testbed.recording.inspect`. None of them
-imports rclpy; the ROS nodes of the package live in ``node`` and ``replay``.
+imports rclpy; the recorder and replay nodes live in :mod:`ncs_testbed.ros`.
 """
 
 from ncs_testbed.recording.inspect import inspect_recording

@@ -18,8 +18,8 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.ros.environment import claim_domain, ros_environment
-from ncs_testbed.ros.loop import LoopSpec, SpecError
 from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
+from ncs_testbed.spec import LoopSpec, SpecError
 
 __all__ = ["LockstepRun", "LockstepRunError", "run_lockstep"]
 
@@ -91,7 +91,7 @@ def run_lockstep(
     out_dir.mkdir(parents=True, exist_ok=True)
     metadata_file = None
     if spec.record:
-        from ncs_testbed.run_metadata import run_metadata
+        from ncs_testbed.recording.metadata import run_metadata
 
         metadata_file = out_dir / "run_metadata.json"
         metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))

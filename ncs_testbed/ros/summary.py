@@ -7,8 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ncs_testbed.ros.loop import LoopSpec
 from ncs_testbed.ros.monitor import LoopMonitor
+from ncs_testbed.spec import LoopSpec
 
 __all__ = ["response_figures", "status_line", "summarize"]
 

@@ -10,7 +10,8 @@ import contextlib
 
 import pytest
 
-from ncs_testbed.ros.loop import LoopSpec, running_loop
+from ncs_testbed.ros.launcher import running_loop
+from ncs_testbed.spec import LoopSpec
 
 
 @pytest.fixture

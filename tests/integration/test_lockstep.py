@@ -7,8 +7,8 @@ What is checked, each against something computed independently of the nodes:
   ns, as the relay's own channel core replays it offline with the same seeds;
 - exact integration: the recorded speed equals an offline replay of the motor core driven by the
   recorded commands at their arrival times;
-- the timing contract of :mod:`ncs_testbed.sampled`: at τ 1 % below τ*_h the loop decays, 1 %
-  above it grows, and the lockstep speed equals the contract's own event simulation;
+- the timing contract of :mod:`ncs_testbed.margins.sampled`: at τ 1 % below τ*_h the loop
+  decays, 1 % above it grows, and the lockstep speed equals the contract's own event simulation;
 - robustness: a node that stops answering (SIGSTOP) makes the time owner abort, naming it; a
   killed node ends the run with an error naming it. Neither hangs.
 """
@@ -28,10 +28,10 @@ from dc_motor_sim.presets import get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from delay_relay.channel import Channel
 from ncs_testbed.experiments.modefit import fit_dominant_mode
+from ncs_testbed.margins.sampled import sampled_delay_margin
 from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
-from ncs_testbed.ros.loop import LoopSpec, RelaySpec
-from ncs_testbed.sampled import sampled_delay_margin
+from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.law import PILaw
 
 pytestmark = pytest.mark.integration
@@ -163,7 +163,7 @@ def test_motor_integrates_exactly_between_command_arrivals(two_runs):
 
 
 def contract_simulation(tau_ns: int, n: int, integrator: str = "backward") -> np.ndarray:
-    """The loop of the ncs_testbed.sampled timing contract, simulated with the cores."""
+    """The loop of the ncs_testbed.margins.sampled timing contract, simulated with the cores."""
     sim = MotorSimulator(get_motor("ayasun"), omega_trip=1000.0)
     law = PILaw(0.3, 1.0, integrator=integrator)
     pending: list[tuple[int, float]] = []

@@ -10,7 +10,7 @@ import pytest
 
 from dc_motor_sim.model import AYASUN_2013
 from dc_motor_sim.simulator import MotorSimulator
-from ncs_testbed.ros.loop import LoopSpec, RelaySpec
+from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.law import PILaw
 
 from .helpers import REALTIME, set_parameters, wait_for_loop

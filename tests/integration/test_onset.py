@@ -41,7 +41,7 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
     assert abs(d["omega_observed"] - d["omega_c"]) <= 5e-3 * d["omega_c"]
     # The references themselves, to one unit of the last digit given: document 000 §4.1's
     # τ* and ω_c (0.04713 s and 18.944 rad/s; 0.047123 s with the physical constants), and τ*_h
-    # at h = 1 ms, backward PI (ncs_testbed.sampled).
+    # at h = 1 ms, backward PI (ncs_testbed.margins.sampled).
     assert d["tau_star"] == pytest.approx(0.047123, abs=1e-6)
     assert d["omega_c"] == pytest.approx(18.944, abs=1e-3)
     assert d["tau_star_sampled"] == pytest.approx(0.046556, abs=1e-6)

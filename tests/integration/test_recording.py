@@ -18,10 +18,10 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ncs_testbed.recording.node import DEFAULT_TOPICS
 from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.ros.recorder import DEFAULT_TOPICS
 from ncs_testbed.ros.session import ros_session
 
 pytestmark = pytest.mark.integration
@@ -267,7 +267,7 @@ def test_check_controller(recorded_run):
 
 def test_runtime_parameter_change_is_in_the_recording(loop_factory, tmp_path):
     from ncs_testbed.recording.reader import messages
-    from ncs_testbed.ros.loop import LoopSpec
+    from ncs_testbed.spec import LoopSpec
 
     from .helpers import set_parameters
 

@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 from ncs_testbed.ros.environment import claim_domain, ros_environment
-from ncs_testbed.ros.loop import LoopSpec
 from ncs_testbed.ros.netns import namespace_pair, netns_unavailable_reason
 from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.spec import LoopSpec
 
 pytestmark = pytest.mark.integration
 

@@ -1,6 +1,6 @@
-"""The delayed loop as four OS processes: what to start, with which ``--ros-args``, and checks.
+"""The loop's description: what to start, with which ``--ros-args``, and its checks (pure).
 
-Topology (``shared/DESIGN.md``)::
+Topology (see ``docs/nodes.md``)::
 
     dc_motor_sim ─ motor/state → [feedback relay, τ_B] → controller/measurement → pi_controller
         ↑                                                                            │
@@ -8,15 +8,13 @@ Topology (``shared/DESIGN.md``)::
 
 Everything a user can get wrong is checked in :meth:`LoopSpec.validate` *before* any process
 starts, with the same core validators the nodes use, so a bad option fails fast with a reason.
+This module never imports rclpy: the experiments and the run metadata build specs without DDS.
 """
 
 from __future__ import annotations
 
-import contextlib
-import json
 import math
 import shutil
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,13 +23,9 @@ from dc_motor_sim.presets import get_motor
 from delay_relay.loss import LossModel
 from delay_relay.models import ChannelConfigError, DelayModel
 from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
-from ncs_testbed.ros.environment import claim_domain, ros_environment
-from ncs_testbed.ros.monitor import LoopMonitor
-from ncs_testbed.ros.processes import ProcessGroup
-from ncs_testbed.ros.session import dds_environ
 from pi_controller.law import INTEGRATORS
 
-__all__ = ["LoopSpec", "RelaySpec", "SpecError", "running_loop"]
+__all__ = ["LoopSpec", "RelaySpec", "SpecError"]
 
 
 class SpecError(ValueError):
@@ -290,65 +284,3 @@ class LoopSpec:
             self.feedback.delay_model_object().mean_delay()
             + self.feedforward.delay_model_object().mean_delay()
         )
-
-
-@dataclass
-class RunningLoop:
-    """Handles of a started loop."""
-
-    spec: LoopSpec
-    domain: int
-    env: dict[str, str]
-    group: ProcessGroup
-    monitor: LoopMonitor
-    out_dir: Path
-
-
-@contextlib.contextmanager
-def running_loop(
-    spec: LoopSpec,
-    out_dir: Path,
-    *,
-    domain: int | None = None,
-    prefixes: dict[str, list[str]] | None = None,
-    localhost_only: bool = True,
-    record: bool = True,
-) -> Iterator[RunningLoop]:
-    """Start the four node processes in an isolated domain; tear everything down afterwards.
-
-    Parameters
-    ----------
-    spec : LoopSpec
-        The loop (validated here first).
-    out_dir : pathlib.Path
-        Run folder: node logs go to ``out_dir/logs``, ROS logs to ``out_dir/ros_log``.
-    domain : int, optional
-        ROS_DOMAIN_ID to claim (default: any free one).
-    prefixes : dict, optional
-        Command prefix per node name (for example ``ip netns exec NS``).
-    localhost_only : bool
-        Localhost discovery (the default); False for runs across network namespaces.
-    record : bool
-        Whether the monitor records the state and command topics (see LoopMonitor).
-    """
-    spec.validate()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    metadata_file = None
-    if spec.record:
-        from ncs_testbed.run_metadata import run_metadata  # the theory, only when recording
-
-        metadata_file = out_dir / "run_metadata.json"
-        metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))
-    with claim_domain(domain) as dom:
-        env = ros_environment(dom, out_dir / "ros_log", localhost_only=localhost_only)
-        with ProcessGroup(out_dir / "logs") as group:
-            rt = spec.realtime_prefix()
-            for name, exe, args in spec.nodes(metadata_file):
-                group.start(name, exe, args, env, prefix=[*(prefixes or {}).get(name, []), *rt])
-            # The monitor joins the same domain; set the variables for this process's rclpy.
-            with dds_environ(env):
-                monitor = LoopMonitor(record=record)
-            try:
-                yield RunningLoop(spec, dom, env, group, monitor, out_dir)
-            finally:
-                monitor.close()

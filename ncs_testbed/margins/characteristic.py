@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from dc_motor_sim.model import DCMotorParams
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 __all__ = [
     "PAPER_COEFFICIENTS",

@@ -1,6 +1,6 @@
 """Sampled-data delay margin τ*_h of the loop exactly as lockstep runs it (pure Python).
 
-The continuous margin τ* (:mod:`ncs_testbed.direct_method`) is that of the analog loop
+The continuous margin τ* (:mod:`ncs_testbed.margins.direct_method`) is that of the analog loop
 1 + Gc(s)G(s)e^{−sτ} = 0. The testbed does not run that loop: the motor is sampled every h
 seconds, the controller is one of the discrete PI forms of :mod:`pi_controller.law`, and each
 command is held (zero-order hold) from the instant it arrives. This module gives the exact delay
@@ -123,9 +123,9 @@ from numpy.polynomial import polynomial as npoly
 
 from dc_motor_sim.model import DCMotorParams
 from dc_motor_sim.simulator import discretize_motor
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.quasipoly import MarginError
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.quasipoly import MarginError
 from pi_controller.law import (
     DEFAULT_INTEGRATOR,
     ControllerConfigError,

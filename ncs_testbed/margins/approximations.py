@@ -20,7 +20,7 @@ import numpy.polynomial.polynomial as npp
 from numpy.polynomial import Polynomial
 from scipy.optimize import brentq
 
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 __all__ = [
     "ApproximationLimit",

@@ -24,10 +24,10 @@ from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
 from ncs_testbed.recording.reader import messages
-from ncs_testbed.recording.replay import Replayer
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
+from ncs_testbed.ros.replay import Replayer
 from ncs_testbed.ros.session import ros_session
 
 __all__ = ["ControllerCheck", "check_controller"]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.polynomial import polynomial as npoly
 
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial, horner
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial, horner
 
 __all__ = [
     "CLASSIFICATIONS",

@@ -19,11 +19,11 @@ from typing import Any
 
 from dc_motor_sim.presets import get_motor
 from ncs_testbed import __version__
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation
-from ncs_testbed.quasipoly import MarginError
-from ncs_testbed.ros.loop import LoopSpec
-from ncs_testbed.sampled import sampled_delay_margin
+from ncs_testbed.margins.characteristic import loop_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.quasipoly import MarginError
+from ncs_testbed.margins.sampled import sampled_delay_margin
+from ncs_testbed.spec import LoopSpec
 
 __all__ = ["git_commit", "run_metadata"]
 
@@ -62,7 +62,7 @@ def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, A
             "tau_star": margin.tau_star if math.isfinite(margin.tau_star) else None,
             "omega_c": margin.omega_c if math.isfinite(margin.omega_c) else None,
             "classification": margin.classification,
-            # The margin of the loop as sampled at rate_hz with this PI form (ncs_testbed.sampled).
+            # The margin of the loop as sampled at rate_hz with this PI form (margins.sampled).
             "tau_star_sampled": sampled.tau_star_sampled
             if math.isfinite(sampled.tau_star_sampled)
             else None,

@@ -7,9 +7,9 @@ from dataclasses import asdict, dataclass
 from typing import Literal
 
 from dc_motor_sim.model import AYASUN_2013
-from ncs_testbed.direct_method import delay_margin
-from ncs_testbed.loop import loop_equation, paper_equation
-from ncs_testbed.paper import PAPER_KI, PAPER_KP, PAPER_TABLE, PRINTED_DECIMALS
+from ncs_testbed.margins.characteristic import loop_equation, paper_equation
+from ncs_testbed.margins.direct_method import delay_margin
+from ncs_testbed.margins.paper import PAPER_KI, PAPER_KP, PAPER_TABLE, PRINTED_DECIMALS
 
 __all__ = ["KNOWN_DISCREPANCIES", "TOLERANCE", "TableEntry", "delay_margin_table"]
 
@@ -70,8 +70,8 @@ def delay_margin_table(coefficients: Coefficients = "paper") -> list[TableEntry]
     ----------
     coefficients : {"paper", "physical"}
         ``"paper"``: the characteristic equation as printed in §4.1 Step 1
-        (:func:`ncs_testbed.loop.paper_equation`). ``"physical"``: the one that the listed motor
-        constants give (with B = 47.3e-6 N·m·s/rad).
+        (:func:`ncs_testbed.margins.characteristic.paper_equation`). ``"physical"``: the one that
+        the listed motor constants give (with B = 47.3e-6 N·m·s/rad).
 
     Returns
     -------

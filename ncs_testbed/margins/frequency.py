@@ -1,6 +1,6 @@
 """Frequency-domain margins of the open loop L(s) = Q(s)/P(s) of a single-delay loop.
 
-The characteristic equation P(s) + Q(s)·e^{-sτ} = 0 of :class:`~ncs_testbed.quasipoly.
+The characteristic equation P(s) + Q(s)·e^{-sτ} = 0 of :class:`~ncs_testbed.margins.quasipoly.
 QuasiPolynomial` is 1 + L(s)·e^{-sτ} = 0 with L = Q/P, so the classical Nyquist margins of L
 (source document 002, ch. II, eqs. 2.1–2.3) give the delay margin: a root reaches s = jω exactly
 when |L(jω)| = 1 (a gain crossover) and the delay has used up the phase margin,
@@ -32,7 +32,7 @@ import numpy as np
 from numpy.polynomial import Polynomial
 from scipy.optimize import brentq
 
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 __all__ = ["FrequencyMargins", "GainCrossover", "frequency_margins"]
 

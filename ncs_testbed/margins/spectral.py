@@ -1,6 +1,6 @@
 """Rightmost characteristic roots of a delay equation by spectral collocation.
 
-This is the independent check of :mod:`ncs_testbed.direct_method`. It never forms W(ω²): it
+This is the independent check of :mod:`ncs_testbed.margins.direct_method`. It never forms W(ω²): it
 computes the roots of P(s) + Q(s)·e^{-sτ} at a given τ from scratch.
 
 The scalar equation is realised as the delay differential equation x' = A0·x(t) + A1·x(t − τ)
@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
-from ncs_testbed.quasipoly import MarginError, QuasiPolynomial
+from ncs_testbed.margins.quasipoly import MarginError, QuasiPolynomial
 
 __all__ = ["CrossCheck", "crosscheck", "rightmost_roots"]
 
