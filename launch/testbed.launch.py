@@ -21,6 +21,10 @@ is the controller's reference from its start. For a step like the launcher's, la
 relays told their message type, and a fifth process, the time owner ``lockstep_clock``, which
 ends the run after ``duration`` simulated seconds), as ``ncs-testbed run --time-mode lockstep``
 does without its recorder.
+
+``namespace:=NS`` puts every node (the time owner too) under ``/NS``, as ``ncs-testbed run
+--namespace NS`` does; the enumerated arguments declare their choices, so ``ros2 launch``
+refuses a misspelt one before any node starts.
 """
 
 # `launch.launch_description` rather than `from launch import ...`: ruff would take the bare
@@ -43,6 +47,34 @@ ARGUMENTS = {
     "params_file": ("", "ROS 2 parameters YAML given to every node (empty: none)"),
     "time_mode": ("wall", "wall (real time) or lockstep (sim time, with the time owner)"),
     "duration": ("10.0", "lockstep: simulated length of the run, s"),
+    "namespace": ("", "ROS namespace of every node (empty: the root)"),
+    "motor": ("ayasun", "motor preset"),
+    "integrator": ("backward", "discrete integrator of the PI law"),
+    "feedback_delay_model": ("constant", "delay model of the feedback relay"),
+    "feedforward_delay_model": ("constant", "delay model of the feedforward relay"),
+    "feedback_loss_model": ("none", "loss model of the feedback relay"),
+    "feedforward_loss_model": ("none", "loss model of the feedforward relay"),
+    "feedback_order": ("fifo", "release order of the feedback relay"),
+    "feedforward_order": ("fifo", "release order of the feedforward relay"),
+}
+# The values an enumerated argument may take: the cores' own tuples (a test checks them against
+# pi_controller.law.INTEGRATORS, delay_relay.models.DELAY_KINDS and the others), written out as
+# literals, because a launch file should not import the node packages.
+_DELAY_KINDS = ("constant", "uniform", "normal", "shifted_exponential", "trace")
+_LOSS_KINDS = ("none", "bernoulli", "gilbert_elliott")
+_ORDERS = ("fifo", "reorder", "drop_stale")
+_MOTORS = ("ayasun", "lab-1", "lab-2", "lab-3", "lab-4", "lab-5", "lab-6", "lab-7", "lab-8",
+           "lab-9", "lab-10", "lab-11", "lab-12")  # fmt: skip
+CHOICES = {
+    "time_mode": ("wall", "lockstep"),
+    "motor": _MOTORS,
+    "integrator": ("forward", "backward", "tustin"),
+    "feedback_delay_model": _DELAY_KINDS,
+    "feedforward_delay_model": _DELAY_KINDS,
+    "feedback_loss_model": _LOSS_KINDS,
+    "feedforward_loss_model": _LOSS_KINDS,
+    "feedback_order": _ORDERS,
+    "feedforward_order": _ORDERS,
 }
 NAMES = ("dc_motor_sim", "pi_controller", "feedback", "feedforward")
 
@@ -89,10 +121,14 @@ def _relay(name: str, input_topic: str, output_topic: str, delay: str, seed: int
         package=PACKAGE,
         executable="delay_relay",
         name=name,
+        namespace=LaunchConfiguration("namespace"),
         output="screen",
         parameters=[
             {
                 **CHANNEL,
+                "delay_model": LaunchConfiguration(f"{name}_delay_model"),
+                "loss_model": LaunchConfiguration(f"{name}_loss_model"),
+                "order": LaunchConfiguration(f"{name}_order"),
                 "delay": _double(delay),
                 "seed": seed,
                 "input_topic": input_topic,
@@ -121,10 +157,10 @@ def _nodes(context):
                 package=PACKAGE,
                 executable="lockstep_clock",
                 name="lockstep_clock",
+                namespace=LaunchConfiguration("namespace"),
                 output="screen",
-                parameters=[
-                    {"participants": [f"/{n}" for n in NAMES], "duration": _double("duration")}
-                ],
+                # Relative names: the time owner resolves them in its (the loop's) namespace.
+                parameters=[{"participants": list(NAMES), "duration": _double("duration")}],
             )
         ]
     return [
@@ -133,17 +169,20 @@ def _nodes(context):
             package=PACKAGE,
             executable="dc_motor_sim",
             name="dc_motor_sim",
+            namespace=LaunchConfiguration("namespace"),
             output="screen",
-            parameters=[MOTOR, *common],
+            parameters=[{**MOTOR, "motor": LaunchConfiguration("motor")}, *common],
         ),
         Node(
             package=PACKAGE,
             executable="pi_controller",
             name="pi_controller",
+            namespace=LaunchConfiguration("namespace"),
             output="screen",
             parameters=[
                 {
                     **CONTROLLER,
+                    "integrator": LaunchConfiguration("integrator"),
                     "kp": _double("kp"),
                     "ki": _double("ki"),
                     "setpoint": _double("setpoint"),
@@ -170,7 +209,12 @@ def generate_launch_description():
     return LaunchDescription(
         [
             *(
-                DeclareLaunchArgument(name, default_value=default, description=text)
+                DeclareLaunchArgument(
+                    name,
+                    default_value=default,
+                    description=text,
+                    **({"choices": list(CHOICES[name])} if name in CHOICES else {}),
+                )
                 for name, (default, text) in ARGUMENTS.items()
             ),
             OpaqueFunction(function=_nodes),

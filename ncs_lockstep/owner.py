@@ -1,17 +1,45 @@
 """``lockstep_clock`` node: the time owner of a lockstep run.
 
-It publishes ``/clock`` (rosgraph_msgs/Clock). Before the start it sends time 0 every 0.1 s and
-collects every participant's hello (:mod:`ncs_lockstep.protocol`); it starts the run, with a
-first grant, only when every expected participant is ready and every lockstep endpoint is
-matched (so that no message of the run can be lost to discovery). It then moves the grant G
-forward by ``window`` whenever the smallest promise of all participants (the global virtual
-time) passes the middle of the current window, and ends the run when every participant has
-passed ``duration``: it writes ``report_file`` and exits with 0.
+It sends the **grant** G on ``_lockstep/grant`` (rosgraph_msgs/Clock, relative to its namespace)
+and the simulated time on ``/clock``. Before the start it sends grant 0 every 0.1 s and collects
+every participant's hello (:mod:`ncs_lockstep.protocol`); it starts the run, with a first
+grant, only when every expected participant is ready and every lockstep endpoint is matched (so
+that no message of the run can be lost to discovery). It then moves G forward by ``window``
+whenever the smallest promise of all participants (the global virtual time, GVT) passes the
+middle of the current window, and ends the run when every participant has passed
+``duration``: it writes ``report_file`` and exits with 0.
 
-Robustness: when the global time has not advanced for ``timeout`` wall seconds, it re-sends
-``/clock`` every 0.2 s, which every live participant answers; it then aborts (exit code 1) with
-an error naming the participants that did not answer, or, if all answered, the ones holding the
-time back. If a participant never becomes ready it aborts after ``start_timeout`` the same way.
+What ``/clock`` carries
+-----------------------
+``/clock`` is the time outsiders may rely on: C = min(GVT, every participant's safe time),
+capped at ``duration``. No participant will send a message earlier than the GVT (its promise),
+and every participant has received every lockstep message on its inputs earlier than its safe
+time (protocol field ``data[1]``). So when C is published, every lockstep message sent before C
+has already been *received* by every participant that reads its topic, and every later one is
+sent at C or after. The recorder reads all four loop topics, so with a recording this covers
+every loop message; without one, each topic still has its participant reader.
+
+That makes the order hold by construction for a reader outside the protocol too (a monitor, a
+plotting tool): DDS does not order messages across topics, but a message m sent before C was
+written to every matched reader, the outsider included, in the one ``publish`` call that sent
+it, and C is published only after a participant *received* m, announced its safe time, and the
+owner read that announcement: a causal chain of three more deliveries that starts after m left
+its writer. For the outsider to see C before m, its copy of m would have to be lost and repaired
+by the reliable protocol after that whole chain, which a reliable loopback reader does not do
+unless its own queue overflows. Publishing the GVT alone would not do: a relay's promise runs a
+whole delay ahead of what it has received, so the GVT can pass a message still in flight.
+
+Rate: a ``/clock`` message costs a callback in every node's time source, so C is published when
+it advances, at most once per ``clock_period`` wall seconds (default 0.01 s, 100 Hz: at the
+loop's 3–4× real time that is a 30–40 ms sim resolution, finer than any ROS-clock timer of the
+nodes, whose diagnostics run at 0.5 s), and always at the start (0) and at the end
+(``duration``). Promises advance 75–300 times a wall second, so unthrottled /clock would about
+double the protocol's message count for no reader's benefit.
+
+Robustness: when the GVT has not advanced for ``timeout`` wall seconds, it re-sends the grant
+every 0.2 s, which every live participant answers; it then aborts (exit code 1) with an error
+naming the participants that did not answer, or, if all answered, the ones holding the time
+back. If a participant never becomes ready it aborts after ``start_timeout`` the same way.
 A lockstep run therefore never hangs.
 """
 
@@ -29,6 +57,7 @@ from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int64MultiArray
@@ -36,6 +65,7 @@ from std_msgs.msg import Int64MultiArray
 from ncs_lockstep.participant import LOCKSTEP_QOS
 from ncs_lockstep.protocol import (
     CLOCK_TOPIC,
+    GRANT_TOPIC,
     PROGRESS_TOPIC,
     Hello,
     Progress,
@@ -43,11 +73,31 @@ from ncs_lockstep.protocol import (
     decode,
 )
 
-__all__ = ["LockstepAbortError", "LockstepClockNode", "main"]
+__all__ = [
+    "DEFAULT_PARTICIPANTS",
+    "LockstepAbortError",
+    "LockstepClockNode",
+    "main",
+    "resolve_node_name",
+]
 
 
 _TICK_S = 0.05
 _PING_S = 0.2
+DEFAULT_PARTICIPANTS = ("dc_motor_sim", "pi_controller", "feedback", "feedforward")
+"""The loop's nodes, relative to the owner's namespace."""
+# Reliable, so that a reliable reader of /clock misses no value, but a short history, so that a
+# slow reader never makes the owner keep every value (rclpy's own time source is best effort).
+_CLOCK_QOS = QoSProfile(
+    history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.RELIABLE
+)
+
+
+def resolve_node_name(name: str, namespace: str) -> str:
+    """A node name relative to ``namespace`` (or absolute) as a fully qualified name."""
+    if name.startswith("/"):
+        return name
+    return f"{namespace.rstrip('/')}/{name}"
 
 
 class LockstepAbortError(RuntimeError):
@@ -74,8 +124,12 @@ class LockstepClockNode(Node):
         d = ParameterDescriptor
         self.declare_parameter(
             "participants",
-            ["/dc_motor_sim", "/pi_controller", "/feedback", "/feedforward"],
-            d(description="fully qualified names of the nodes in lockstep", read_only=True),
+            list(DEFAULT_PARTICIPANTS),
+            d(
+                description="names of the nodes in lockstep (relative ones are in this node's "
+                "namespace)",
+                read_only=True,
+            ),
         )
         self.declare_parameter(
             "duration",
@@ -99,9 +153,17 @@ class LockstepClockNode(Node):
             d(description="abort if not started after this long, wall s",
               floating_point_range=_range(0.1, 3600)),
         )  # fmt: skip
+        self.declare_parameter(
+            "clock_period",
+            0.01,
+            d(description="least time between two /clock messages, wall s",
+              floating_point_range=_range(0.0, 10.0)),
+        )  # fmt: skip
         self.declare_parameter("report_file", "", d(description="JSON report written at the end"))
         g = self.get_parameter
-        self._roster = [str(n) for n in g("participants").value]
+        ns = self.get_namespace()
+        self._roster = [resolve_node_name(str(n), ns) for n in g("participants").value]
+        self._clock_period_s = float(g("clock_period").value)
         self._end_ns = round(float(g("duration").value) * 1e9) + 1  # events at `duration` run
         self._window_ns = max(1, round(float(g("window").value) * 1e9))
         self._timeout_s = float(g("timeout").value)
@@ -109,9 +171,14 @@ class LockstepClockNode(Node):
         self._report = str(g("report_file").value)
         self._hellos: dict[str, Hello] = {}
         self._promise = dict.fromkeys(self._roster, 0)
+        self._safe = dict.fromkeys(self._roster, 0)
         self._heard = dict.fromkeys(self._roster, 0.0)
         self.grant_ns = 0
         self.gvt_ns = 0
+        self.clock_ns = 0  # the last /clock published
+        self._clock_due = 0  # the /clock to publish once the throttle allows
+        self._last_clock_wall = 0.0
+        self._clocks = 0
         self.started = False
         self.finished = False
         self.error: str | None = None
@@ -124,16 +191,37 @@ class LockstepClockNode(Node):
         self._progress_messages = 0
         self._progress_by_node = dict.fromkeys(self._roster, 0)
         self._announce_subs: dict[str, object] = {}
-        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, LOCKSTEP_QOS)
+        self._grant_pub = self.create_publisher(ClockMsg, GRANT_TOPIC, LOCKSTEP_QOS)
+        self._clock_pub = self.create_publisher(ClockMsg, CLOCK_TOPIC, _CLOCK_QOS)
         self.create_subscription(Int64MultiArray, PROGRESS_TOPIC, self._on_progress, LOCKSTEP_QOS)
         self.create_timer(_TICK_S, self._tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # -- messages -----------------------------------------------------------------------------
 
-    def _publish_clock(self, t_ns: int) -> None:
+    @staticmethod
+    def _clock_msg(t_ns: int) -> ClockMsg:
         msg = ClockMsg()
         msg.clock.sec, msg.clock.nanosec = divmod(t_ns, 1_000_000_000)
-        self._clock_pub.publish(msg)
+        return msg
+
+    def _publish_grant(self, t_ns: int) -> None:
+        self._grant_pub.publish(self._clock_msg(t_ns))
+
+    def _publish_clock(self, t_ns: int) -> None:
+        """Publish ``/clock`` = ``t_ns`` now (ns)."""
+        self.clock_ns = self._clock_due = t_ns
+        self._last_clock_wall = time.monotonic()
+        self._clocks += 1
+        self._clock_pub.publish(self._clock_msg(t_ns))
+
+    def _update_clock(self, *, force: bool = False) -> None:
+        """Publish the new simulated time if it advanced and the throttle allows (or forced)."""
+        due = min(self.gvt_ns, min(self._safe.values()), self._end_ns - 1)
+        self._clock_due = max(self._clock_due, due)
+        if self._clock_due <= self.clock_ns:
+            return
+        if force or time.monotonic() - self._last_clock_wall >= self._clock_period_s:
+            self._publish_clock(self._clock_due)
 
     def _on_progress(self, msg: Int64MultiArray) -> None:
         p = decode(msg)
@@ -151,8 +239,14 @@ class LockstepClockNode(Node):
         self._progress_messages += 1
         self._progress_by_node[p.node] += 1
         self._heard[p.node] = time.monotonic()
+        moved = False
+        if p.safe_ns > self._safe[p.node]:
+            self._safe[p.node] = p.safe_ns
+            moved = True
         if p.promise_ns > self._promise[p.node]:
             self._promise[p.node] = p.promise_ns
+            moved = True
+        if moved:
             self._advance()
 
     def _advance(self) -> None:
@@ -163,13 +257,27 @@ class LockstepClockNode(Node):
             self.gvt_ns = gvt
             self._last_advance = time.monotonic()
         if gvt >= self._end_ns:
-            self._finish()
+            self._end_of_run()
             return
         # Extend the grant once half of it is used, so the nodes never wait for the owner.
         if gvt >= self.grant_ns - self._window_ns // 2 and self.grant_ns < self._end_ns:
             self.grant_ns = min(gvt + self._window_ns, self._end_ns)
             self._grants += 1
-            self._publish_clock(self.grant_ns)
+            self._publish_grant(self.grant_ns)
+        self._update_clock()
+
+    def _end_of_run(self) -> None:
+        """Every node has passed ``duration``: finish once each has received all before it.
+
+        A node reports its safe time with its progress, which it sends when its promise moves;
+        at the end a promise can stand still while the safe time still climbs (a relay holding
+        a message due after the end), so the owner asks (a repeated grant, which every node
+        answers with its current safe time) until the last /clock, ``duration``, may go out.
+        """
+        if min(self._safe.values()) >= self._end_ns - 1:
+            self._finish()
+        else:
+            self._publish_grant(self.grant_ns)
 
     # -- start, watchdog, end -----------------------------------------------------------------
 
@@ -181,7 +289,7 @@ class LockstepClockNode(Node):
             if h is None:
                 problems.append(f"{name}: not heard from")
             elif not h.ready:
-                problems.append(f"{name}: not ready (endpoints or /clock not up yet)")
+                problems.append(f"{name}: not ready (endpoints or grant not up yet)")
         if problems:
             return problems
         writers: dict[str, list[str]] = {}
@@ -204,8 +312,8 @@ class LockstepClockNode(Node):
                     problems.append(f"{h.node}: {t} matched {data}/{want} readers")
                 if announce < want + 1:  # its readers and this owner
                     problems.append(f"{h.node}: {t} announcements matched {announce}/{want + 1}")
-        if self._clock_pub.get_subscription_count() < n:
-            problems.append(f"/clock matched {self._clock_pub.get_subscription_count()}/{n}")
+        if self._grant_pub.get_subscription_count() < n:
+            problems.append(f"grant matched {self._grant_pub.get_subscription_count()}/{n}")
         return problems
 
     def _tick(self) -> None:
@@ -214,14 +322,15 @@ class LockstepClockNode(Node):
             return
         try:
             if not self.started:
-                self._publish_clock(0)
+                self._publish_grant(0)
                 problems = self.start_problems()
                 if not problems:
                     self.started = True
                     self._start_wall = self._last_advance = now
+                    self._publish_clock(0)
                     self.grant_ns = min(self._window_ns, self._end_ns)
                     self._grants = 1
-                    self._publish_clock(self.grant_ns)
+                    self._publish_grant(self.grant_ns)
                     self.get_logger().info(f"lockstep started: {len(self._roster)} participants")
                 elif now - self._last_wait_log >= 1.0:
                     self._last_wait_log = now
@@ -232,10 +341,16 @@ class LockstepClockNode(Node):
                         + "; ".join(problems)
                     )
                 return
+            if self.gvt_ns >= self._end_ns:
+                self._end_of_run()  # still waiting for a safe time; a silent node aborts below
+                if self.finished:
+                    return
+            else:
+                self._update_clock()  # what the throttle held back, if nothing came since
             stalled = now - self._last_advance
             if stalled > self._timeout_s / 2 and now - self._last_ping > _PING_S:
                 self._last_ping = now
-                self._publish_clock(self.grant_ns)  # every live participant answers this
+                self._publish_grant(self.grant_ns)  # every live participant answers this
             if stalled > self._timeout_s:
                 raise LockstepAbortError(self._silence_report(stalled))
         except LockstepAbortError as exc:
@@ -256,6 +371,7 @@ class LockstepClockNode(Node):
 
     def _finish(self) -> None:
         self.finished = True
+        self._update_clock(force=True)  # the end: duration, once every node has passed it
         wall = time.monotonic() - self._start_wall
         sim = (self._end_ns - 1) * 1e-9
         report = {
@@ -263,6 +379,8 @@ class LockstepClockNode(Node):
             "wall_time_s": wall,
             "real_time_factor": sim / wall if wall > 0 else None,
             "grants": self._grants,
+            "clock_messages": self._clocks,
+            "final_clock_s": self.clock_ns * 1e-9,
             "progress_messages": self._progress_messages,
             "progress_by_node": self._progress_by_node,
             "participants": self._roster,

@@ -26,10 +26,13 @@ nodes (every node then decodes every other's messages: 2.7–3.1× against 3.6�
 announcement topic per output), and announcing every 12 or 24 messages within a lap (slower,
 and far more variable).
 
-The time owner (:mod:`ncs_lockstep.owner`) publishes ``/clock`` as a **grant** G: no node
-processes an event at or after G. It moves G forward as the smallest promise of all nodes (the
-recorder included, so it never falls behind by more than a window) advances, which also ends the
-run at its duration, and it counts each node's replies to detect a silent one.
+The time owner (:mod:`ncs_lockstep.owner`) publishes a **grant** G on ``_lockstep/grant``: no
+node processes an event at or after G. It moves G forward as the smallest promise of all nodes
+(the recorder included, so it never falls behind by more than a window) advances, which also
+ends the run at its duration, and it counts each node's replies to detect a silent one. Each
+progress message also carries the node's safe time (every input before it has arrived), from
+which the owner derives the simulated time it publishes on ``/clock``; the nodes' ROS clocks
+(``use_sim_time``) follow that, while the protocol itself reads only the grant.
 
 Determinism follows from the order of processing alone: each node handles its inputs in order of
 their exact times (ties by topic, the same in every run), and each node's outputs are a function
@@ -48,8 +51,8 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int64MultiArray
 
 from ncs_lockstep.protocol import (
-    CLOCK_TOPIC,
     FOREVER_NS,
+    GRANT_TOPIC,
     PROGRESS_TOPIC,
     Hello,
     Progress,
@@ -130,8 +133,9 @@ class LockstepParticipant:
         self.grant_ns = 0
         self.now_ns = 0
         self.promise_ns = 0
+        self.safe_ns = 0 if self._streams else FOREVER_NS
         self.started = False
-        self._clock_count = 0
+        self._grant_count = 0
         self._ack_wanted = False
         self._published_promise = -1
         self._seq = 0
@@ -146,7 +150,7 @@ class LockstepParticipant:
             node.create_subscription(
                 Int64MultiArray, announce_topic(stream.topic), self._on_progress, LOCKSTEP_QOS
             )
-        node.create_subscription(ClockMsg, CLOCK_TOPIC, self._on_clock, LOCKSTEP_QOS)
+        node.create_subscription(ClockMsg, GRANT_TOPIC, self._on_grant, LOCKSTEP_QOS)
         # A node that nobody in the loop waits for (the recorder) only tells the owner every
         # `min_step_ns` of progress, or when it has caught up with the grant.
         self._min_step_ns = 0 if self._outputs else min_step_ns
@@ -193,14 +197,14 @@ class LockstepParticipant:
             outputs[topic] = (data, self._announce_by_topic[topic].get_subscription_count())
         ready = (
             bool(self._ready())
-            and self._clock_count > 0
+            and self._grant_count > 0
             and all(pubs.get(t) is not None for t in self._outputs)
         )
         hello = Hello(self.name, ready, outputs, tuple(self.input_topics))
         self._hello_pub.publish(encode_hello(hello))
 
-    def _on_clock(self, msg: ClockMsg) -> None:
-        self._clock_count += 1
+    def _on_grant(self, msg: ClockMsg) -> None:
+        self._grant_count += 1
         t = clock_ns(msg)
         if t > self.grant_ns:
             self.grant_ns = t
@@ -234,6 +238,7 @@ class LockstepParticipant:
         if not self.started or any(s.writer is None for s in self._streams):
             return
         safe = min((s.safe_ns() for s in self._streams), default=FOREVER_NS)
+        self.safe_ns = max(self.safe_ns, safe)
         for t, _, topic, message in merge_ready(self._streams, safe):
             self.now_ns = t
             self._deliver(topic, message, t)
@@ -257,8 +262,8 @@ class LockstepParticipant:
             self.name,
             self._seq,
             self.promise_ns,
-            self.grant_ns,
-            self._clock_count,
+            self.safe_ns,
+            self._grant_count,
             sends,
             dict(self._totals),
         )

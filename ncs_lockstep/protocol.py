@@ -2,25 +2,32 @@
 
 A node announces what it sent on a lockstep topic X on ``X/_lockstep`` (:func:`announce_topic`),
 which only X's readers and the time owner subscribe to; a node without lockstep outputs (the
-recorder) sends its progress, and every node its hello, on ``/lockstep/progress``, which only
+recorder) sends its progress, and every node its hello, on ``_lockstep/progress``, which only
 the time owner reads. (A single shared topic was measured first: every node then decodes every
-other node's messages, and the loop ran at 2.7–3.1× real time instead of 3.6–3.8×.)
+other node's messages, and the loop ran at 2.7–3.1× real time instead of 3.6–3.8×.) The time
+owner sends its grant on ``_lockstep/grant`` and the simulated time on ``/clock``.
+
+The protocol's names are relative, so that a loop under a namespace keeps its protocol to
+itself, and hidden (a token that starts with ``_``), so that ``ros2 topic list`` shows only the
+loop's own topics. ``/clock`` is absolute: rclpy's time source reads exactly that name.
 
 No custom message type can be built here (the package is pure Python, with no rosidl step), so
 the protocol uses a standard one. Both kinds of message name their sender in
 ``layout.dim[0].label`` and their kind in ``layout.dim[0].size``:
 
 ``HELLO`` (before the start, repeated): ``dim[0].stride`` = 1 once the sender is ready (its
-endpoints exist) and has received a ``/clock`` message. Then one dimension per endpoint, label
+endpoints exist) and has received a grant message. Then one dimension per endpoint, label
 ``"out:<topic>"`` with ``size`` = the data publisher's matched subscriptions and ``stride`` =
 its announcement publisher's, or ``"in:<topic>"`` (size 0).
 
 ``PROGRESS``: ``dim[0].stride`` = sequence number. ``data[0]`` = the promise P (ns): the
-sender will never send a message with a time earlier than P. ``data[1]`` = the last ``/clock``
-time it has seen, ``data[2]`` = how many ``/clock`` messages it has received (the owner's
-liveness check). Then one dimension per output topic: label = topic, ``size`` = how many
-messages the sender published on it since its previous progress message, ``stride`` = how many
-in total; their send times (ns) follow in ``data``, in publication order.
+sender will never send a message with a time earlier than P. ``data[1]`` = its safe time S
+(ns): every lockstep message on its inputs with a time earlier than S has arrived
+(:data:`FOREVER_NS` without inputs); the owner publishes no ``/clock`` beyond any node's S.
+``data[2]`` = how many grant messages it has received (the owner's liveness check). Then one
+dimension per output topic: label = topic, ``size`` = how many messages the sender published
+on it since its previous progress message, ``stride`` = how many in total; their send times
+(ns) follow in ``data``, in publication order.
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ from std_msgs.msg import Int64MultiArray, MultiArrayDimension
 __all__ = [
     "CLOCK_TOPIC",
     "FOREVER_NS",
+    "GRANT_TOPIC",
     "PROGRESS_TOPIC",
     "Hello",
     "Progress",
@@ -41,8 +49,12 @@ __all__ = [
     "encode_progress",
 ]
 
-PROGRESS_TOPIC = "/lockstep/progress"
+PROGRESS_TOPIC = "_lockstep/progress"
+"""Hellos, and the progress of nodes without lockstep outputs (relative to the node namespace)."""
+GRANT_TOPIC = "_lockstep/grant"
+"""The time owner's grant G: no node processes an event at or after G (relative)."""
 CLOCK_TOPIC = "/clock"
+"""The simulated time every node's ROS clock follows (absolute: rclpy's time source reads it)."""
 FOREVER_NS = 2**63 - 1
 """A promise with no bound (int64 max, ns)."""
 
@@ -73,8 +85,8 @@ class Progress:
     node: str
     seq: int
     promise_ns: int
-    clock_ns: int
-    clock_count: int
+    safe_ns: int
+    grant_count: int
     sends: dict[str, list[int]] = field(default_factory=dict)  # topic → new send times (ns)
     totals: dict[str, int] = field(default_factory=dict)  # topic → total sent
 
@@ -101,7 +113,7 @@ def encode_progress(p: Progress) -> Int64MultiArray:
         raise ValueError(f"sends on topics without a total: {sorted(set(p.sends) - set(p.totals))}")
     msg = Int64MultiArray()
     dims = [_dim(p.node, _PROGRESS, p.seq % 2**32)]
-    data = [p.promise_ns, p.clock_ns, p.clock_count]
+    data = [p.promise_ns, p.safe_ns, p.grant_count]
     for topic, total in p.totals.items():
         times = p.sends.get(topic, [])
         dims.append(_dim(topic, len(times), total))

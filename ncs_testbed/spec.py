@@ -14,6 +14,7 @@ This module never imports rclpy: the experiments and the run metadata build spec
 from __future__ import annotations
 
 import math
+import re
 import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,11 +26,37 @@ from delay_relay.models import ChannelConfigError, DelayModel
 from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
 from pi_controller.law import INTEGRATORS
 
-__all__ = ["LoopSpec", "RelaySpec", "SpecError"]
+__all__ = ["LoopSpec", "RelaySpec", "SpecError", "validate_namespace"]
+
+# rcl's rules for a namespace: tokens of letters, digits and underscores, none starting with a
+# digit, separated by single slashes (no trailing slash, no substitutions such as ~ or {}).
+_NAMESPACE = re.compile(r"/?[A-Za-z_][A-Za-z0-9_]*(/[A-Za-z_][A-Za-z0-9_]*)*")
+_NAMESPACE_MAX = 254  # rcl's RMW_NODE_NAME_MAX_NAME_LENGTH less the leading slash, characters
 
 
 class SpecError(ValueError):
     """An invalid loop option (refused before any process starts)."""
+
+
+def validate_namespace(namespace: str) -> str:
+    """The ROS namespace ``namespace`` as an absolute name ("" stays "": the root).
+
+    Raises
+    ------
+    SpecError
+        If it is not a legal ROS namespace ("a/b" and "/a/b" are; "1a", "a//b", "a/", "~a"
+        are not).
+    """
+    if not isinstance(namespace, str):
+        raise SpecError(f"namespace must be a string, got {namespace!r}")
+    if namespace in ("", "/"):
+        return ""
+    if not _NAMESPACE.fullmatch(namespace) or len(namespace.lstrip("/")) > _NAMESPACE_MAX:
+        raise SpecError(
+            f"namespace {namespace!r} is not a legal ROS namespace: tokens of letters, digits "
+            "and underscores, none starting with a digit, separated by single '/'"
+        )
+    return "/" + namespace.lstrip("/")
 
 
 def _param(value: Any) -> str:
@@ -123,6 +150,8 @@ class LoopSpec:
     duration: float = 5.0
     lockstep_window: float = 1.0
     lockstep_timeout: float = 10.0
+    # ROS namespace of every node of the run ("" = the root); topics and node names resolve in it.
+    namespace: str = ""
 
     def validate(self) -> None:
         """Refuse anything the nodes would refuse, with a reason (raises SpecError)."""
@@ -172,12 +201,18 @@ class LoopSpec:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise SpecError(f"{name} must be a positive number of s, got {value!r}")
+        validate_namespace(self.namespace)
         if self.params_file is not None and not Path(self.params_file).is_file():
             raise SpecError(f"params file not found: {self.params_file}")
 
     def _common(self) -> list[str]:
         # Last on the command line, so that the file's values win over the launcher's options.
         return ["--params-file", self.params_file] if self.params_file else []
+
+    @property
+    def ns(self) -> str:
+        """The absolute namespace of the run's nodes ("" for the root): prefix of its names."""
+        return validate_namespace(self.namespace)
 
     @property
     def lockstep(self) -> bool:
@@ -191,6 +226,7 @@ class LoopSpec:
 
         ``metadata_file`` is the JSON the recorder writes as its ``ncs_testbed.run`` record;
         ``report_file`` the JSON the lockstep time owner writes at the end (lockstep only).
+        Under a ``namespace`` every node gets ``-r __ns:=/NS``, so its topics resolve there.
         In lockstep every node runs with ``use_sim_time``, the relays are told their message
         type (nothing is discovered once sim time stands still), and the set-point step is at
         t = 0 (a step at a wall-clock moment would not be reproducible).
@@ -250,9 +286,11 @@ class LoopSpec:
             ("feedback", "delay_relay", feedback),
             ("feedforward", "delay_relay", feedforward),
         ]
+        if self.ns:
+            loop = [(name, exe, [*args, "-r", f"__ns:={self.ns}"]) for name, exe, args in loop]
         if not self.lockstep:
             return loop
-        names = ",".join(f"'/{name}'" for name, _, _ in loop)
+        names = ",".join(f"'{self.ns}/{name}'" for name, _, _ in loop)
         owner = [
             "-p", f"participants:=[{names}]",
             "-p", f"duration:={p(float(self.duration))}",
@@ -261,6 +299,8 @@ class LoopSpec:
         ]  # fmt: skip
         if report_file is not None:
             owner += ["-p", f"report_file:={report_file}"]
+        if self.ns:
+            owner += ["-r", f"__ns:={self.ns}"]
         return [("lockstep_clock", "lockstep_clock", owner), *loop]
 
     def realtime_prefix(self) -> list[str]:

@@ -21,6 +21,7 @@ from std_msgs.msg import Int64MultiArray, MultiArrayDimension
 from ncs_lockstep.protocol import (
     CLOCK_TOPIC,
     FOREVER_NS,
+    GRANT_TOPIC,
     PROGRESS_TOPIC,
     Hello,
     Progress,
@@ -51,7 +52,10 @@ def round_trips(value: Hello | Progress) -> list[Hello | Progress | None]:
 
 def test_constants():
     assert FOREVER_NS == 9_223_372_036_854_775_807
-    assert PROGRESS_TOPIC == "/lockstep/progress"
+    # The protocol's topics are relative (they follow the node namespace) and hidden; /clock is
+    # the one absolute name, because rclpy's time source reads exactly that.
+    assert PROGRESS_TOPIC == "_lockstep/progress"
+    assert GRANT_TOPIC == "_lockstep/grant"
     assert CLOCK_TOPIC == "/clock"
 
 
@@ -525,3 +529,21 @@ def test_any_interleaving_delivers_the_announced_order(run):
     assert s.delivered == len(times)
     assert s.complete is True
     assert s.safe_ns() == progress[-1][2]
+
+
+# -- owner: participant names under a namespace --------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("name", "namespace", "expected"),
+    [
+        ("dc_motor_sim", "/", "/dc_motor_sim"),
+        ("dc_motor_sim", "/testns", "/testns/dc_motor_sim"),
+        ("feedback", "/a/b", "/a/b/feedback"),
+        ("/elsewhere/feedback", "/testns", "/elsewhere/feedback"),
+    ],
+)
+def test_owner_resolves_participant_names_in_its_namespace(name, namespace, expected):
+    from ncs_lockstep.owner import resolve_node_name
+
+    assert resolve_node_name(name, namespace) == expected

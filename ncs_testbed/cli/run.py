@@ -132,6 +132,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="lockstep: abort after this many wall s without progress (10)",
     )
     g.add_argument("--duration", type=float, default=5.0, help="run time, s (5; sim s in lockstep)")
+    g.add_argument(
+        "--namespace",
+        default="",
+        metavar="NS",
+        help="ROS namespace of every node (-r __ns:=/NS), so loops can share a domain (default: "
+        "the root)",
+    )
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
     g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
     g.add_argument("--record", default=None, metavar="PATH", help="record the run to MCAP")
@@ -191,6 +198,7 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         time_mode=args.time_mode,
         duration=args.duration,
         lockstep_timeout=args.lockstep_timeout,
+        namespace=args.namespace,
     )
     spec.validate()
     return spec

@@ -76,7 +76,7 @@ def running_loop(
                 group.start(name, exe, args, env, prefix=[*(prefixes or {}).get(name, []), *rt])
             # The monitor joins the same domain; set the variables for this process's rclpy.
             with dds_environ(env):
-                monitor = LoopMonitor(record=record)
+                monitor = LoopMonitor(record=record, namespace=spec.ns)
             try:
                 yield RunningLoop(spec, dom, env, group, monitor, out_dir)
             finally:

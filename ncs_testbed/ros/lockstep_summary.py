@@ -38,11 +38,14 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
         report.
     """
     spec = run.spec
-    rec = load(run.mcap, [*_LOOP, "/diagnostics"])
-    diag = rec.topics.get("/diagnostics")
+    ns = spec.ns  # the run's topics and node names are under its namespace
+    rec = load(run.mcap, [*(ns + t for t in _LOOP), f"{ns}/diagnostics"])
+    topics = {t[len(ns) :]: v for t, v in rec.topics.items()}
+    diag = topics.get("/diagnostics")
 
     def last(key: str) -> int | float | None:
         """A node's counter at its last diagnostics (published every diagnostics_period)."""
+        key = ns + key
         if diag is None or key not in diag.fields:
             return None
         values = diag.fields[key][np.isfinite(diag.fields[key])]
@@ -52,8 +55,8 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
             else (int(values[-1]) if values[-1].is_integer() else float(values[-1]))
         )
 
-    state, measurement = rec.topics.get("/motor/state"), rec.topics.get("/controller/measurement")
-    command, applied = rec.topics.get("/controller/command"), rec.topics.get("/motor/command")
+    state, measurement = topics.get("/motor/state"), topics.get("/controller/measurement")
+    command, applied = topics.get("/controller/command"), topics.get("/motor/command")
     n = {
         k: len(v) if v is not None else 0
         for k, v in zip(_LOOP, (state, measurement, command, applied), strict=True)

@@ -62,27 +62,35 @@ class LoopMonitor:
     Parameters
     ----------
     state_topic, command_topic : str
-        Motor state and motor command topics (absolute or relative to the root namespace).
+        Motor state and motor command topics (absolute, or relative to ``namespace``).
     extra_traces : dict, optional
         More JointState topics to record, name → topic; the recorded field is velocity[0] or,
         when absent, effort[0].
     record : bool
         Subscribe to the state and command topics (default). Without, the monitor sees only the
         diagnostics and adds no load to the loop's 1 kHz topics (for timing measurements).
+    namespace : str
+        The loop's namespace ("" = the root): the monitor's relative topic names resolve in it,
+        and ``diagnostics`` is keyed by node name relative to it (``/feedback``), so a summary
+        reads the same under any namespace.
     """
 
     def __init__(
         self,
-        state_topic: str = "/motor/state",
-        command_topic: str = "/motor/command",
+        state_topic: str = "motor/state",
+        command_topic: str = "motor/command",
         extra_traces: dict[str, str] | None = None,
         *,
         record: bool = True,
+        namespace: str = "",
     ) -> None:
         self.context = Context()
         # No rclpy signal handlers: the owner (launcher or test) decides what a signal means.
         rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node("ncs_monitor", context=self.context, enable_rosout=False)
+        self.node = Node(
+            "ncs_monitor", namespace=namespace, context=self.context, enable_rosout=False
+        )
+        self._ns = self.node.get_namespace().rstrip("/")
         # EventsExecutor: the default executor loses messages here at the loop's 2-3 kHz of
         # traffic on a loaded 2-core machine.
         self.executor = EventsExecutor(context=self.context)
@@ -97,8 +105,8 @@ class LoopMonitor:
         for name, topic in (extra_traces or {}).items():
             self.traces[name] = Trace()
             self.node.create_subscription(JointState, topic, self._recorder(name, None), qos)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
-        self._setpoint_pub = self.node.create_publisher(Float64, "/controller/setpoint", 10)
+        self.node.create_subscription(DiagnosticArray, "diagnostics", self._on_diagnostics, 100)
+        self._setpoint_pub = self.node.create_publisher(Float64, "controller/setpoint", 10)
 
     def step_setpoint(self, value: float, timeout_s: float = 10.0) -> int:
         """Publish a setpoint step once the controller subscribes; returns the wall time (ns).
@@ -106,7 +114,9 @@ class LoopMonitor:
         This is the one thing the monitor publishes: the reference step that starts a run.
         """
         if not self.spin_until(lambda: self._setpoint_pub.get_subscription_count() > 0, timeout_s):
-            raise TimeoutError("pi_controller did not subscribe to /controller/setpoint")
+            raise TimeoutError(
+                f"pi_controller did not subscribe to {self._setpoint_pub.topic_name}"
+            )
         t = time.time_ns()
         self._setpoint_pub.publish(Float64(data=float(value)))
         return t
@@ -124,14 +134,21 @@ class LoopMonitor:
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
         for status in msg.status:
-            self.diagnostics[status.name] = {
+            name = self._local(status.name)
+            self.diagnostics[name] = {
                 "level": int.from_bytes(status.level, "little")
                 if isinstance(status.level, bytes)
                 else int(status.level),
                 "message": status.message,
                 **{kv.key: parse_value(kv.value) for kv in status.values},
             }
-            self.diagnostics_received_ns[status.name] = time.time_ns()
+            self.diagnostics_received_ns[name] = time.time_ns()
+
+    def _local(self, node_name: str) -> str:
+        """A fully qualified node name relative to the monitor's namespace (``/feedback``)."""
+        if self._ns and node_name.startswith(self._ns + "/"):
+            return node_name[len(self._ns) :]
+        return node_name
 
     def spin_for(self, seconds: float) -> None:
         """Process callbacks for ``seconds`` of wall time."""

@@ -10,7 +10,9 @@ In lockstep (``time_mode`` lockstep, with ``use_sim_time``) the recorder is a pa
 lockstep protocol (:mod:`ncs_lockstep.participant`): each message of the ``lockstep_topics`` is
 written with log_time = its exact simulated time, in time order, and the time owner never lets
 the loop run more than a window ahead of what has been written. Other topics (diagnostics,
-rosout) are logged at the recorder's sim clock.
+rosout, ``/clock`` itself) are logged at the recorder's ROS clock, which follows ``/clock``: the
+simulated time every node has reached (:mod:`ncs_lockstep.owner`), so such a message is never
+logged ahead of the loop messages around it, only up to one ``/clock`` step behind.
 
 SIGINT and SIGTERM finish the file (summary and the ``rosbag2`` metadata record). A SIGKILL
 leaves it readable up to its last complete chunk (see :mod:`ncs_testbed.recording.reader`).
@@ -47,22 +49,24 @@ from ncs_testbed.recording.writer import BagWriter
 
 __all__ = ["DEFAULT_TOPICS", "LOCKSTEP_TOPICS", "RecorderNode", "main", "qos_fields"]
 
+# Relative names resolve in the recorder's namespace, as the loop's own names do; /clock and the
+# rcl topics (/parameter_events, /rosout) are absolute for every node.
 DEFAULT_TOPICS = (
-    "/motor/state",
-    "/motor/command",
-    "/controller/measurement",
-    "/controller/command",
-    "/controller/setpoint",
-    "/diagnostics",
+    "motor/state",
+    "motor/command",
+    "controller/measurement",
+    "controller/command",
+    "controller/setpoint",
+    "diagnostics",
     "/clock",
     "/parameter_events",
     "/rosout",
 )
 LOCKSTEP_TOPICS = (
-    "/motor/state",
-    "/controller/measurement",
-    "/controller/command",
-    "/motor/command",
+    "motor/state",
+    "controller/measurement",
+    "controller/command",
+    "motor/command",
 )
 _DISCOVERY_PERIOD_S = 0.2
 _DEPTH = 10000  # samples the reader may queue: 0.5 s at 20k msg/s, 10 s at 1 kHz

@@ -27,8 +27,9 @@ from ncs_testbed.ros.session import ros_session
 pytestmark = pytest.mark.integration
 
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
-# Every default topic but /clock, which exists only in lockstep.
-LOOP_TOPICS = set(DEFAULT_TOPICS) - {"/clock"}
+# Every default topic but /clock, which exists only in lockstep (relative ones resolved in the
+# root namespace, where the run's recorder is).
+LOOP_TOPICS = {t if t.startswith("/") else f"/{t}" for t in DEFAULT_TOPICS} - {"/clock"}
 
 
 @pytest.fixture(scope="module")
