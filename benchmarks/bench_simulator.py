@@ -15,9 +15,10 @@ import time
 
 import numpy as np
 
+from dc_motor_sim.discretize import _coefficients, _discretize
 from dc_motor_sim.model import AYASUN_2013, DCMotorParams, zoh_discretize
 from dc_motor_sim.presets import get_motor
-from dc_motor_sim.simulator import MotorSimulator, _coefficients, _discretize
+from dc_motor_sim.simulator import MotorSimulator
 
 REPEATS = 21
 

@@ -7,6 +7,7 @@ load schedule and command watchdog. The rclpy node is :mod:`dc_motor_sim.node`
 (not imported here, so the core stays importable without ROS).
 """
 
+from .discretize import discretize_motor
 from .load import LOAD_SCENARIOS, LoadSchedule, scenario
 from .model import AYASUN_2013, DCMotorParams, MotorParameterError, StateSpace, zoh_discretize
 from .presets import (
@@ -19,7 +20,7 @@ from .presets import (
     get_lab_motor,
     get_motor,
 )
-from .simulator import MotorSimulator, Sample, discretize_motor
+from .simulator import MotorSimulator, Sample
 from .watchdog import CommandWatchdog
 
 __all__ = [

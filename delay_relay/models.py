@@ -19,9 +19,7 @@ violation raises :class:`ChannelConfigError` naming the parameter, its value and
 
 from __future__ import annotations
 
-import csv
 import hashlib
-import io
 import math
 import os
 import struct
@@ -30,6 +28,8 @@ from numbers import Real
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
+
+from .trace import TraceFileError, read_trace_csv
 
 __all__ = [
     "DELAY_KINDS",
@@ -379,16 +379,12 @@ class TraceDelay:
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike[str], *, loop: bool = True) -> TraceDelay:
-        """Load a trace from a CSV file, one delay (s) per row.
-
-        The file is either a single column of numbers, or has a header row with a column named
-        ``delay`` or ``delay_s`` (other columns are ignored). Blank lines and everything after
-        a ``#`` are ignored.
+        """Load a trace from a CSV file, one delay (s) per row (format: :mod:`delay_relay.trace`).
 
         Parameters
         ----------
         path : str or os.PathLike
-            The CSV file (UTF-8, a byte-order mark is tolerated).
+            The CSV file.
         loop : bool, optional
             See :class:`TraceDelay`.
 
@@ -399,16 +395,14 @@ class TraceDelay:
         Raises
         ------
         ChannelConfigError
-            If the file holds no delay, or a row is not a finite number >= 0, or the header
-            names no ``delay``/``delay_s`` column; the message names the file and line.
+            If the file cannot be read, holds no delay, a row is not a finite number >= 0, or
+            the header names no ``delay``/``delay_s`` column; the message names the file and line.
         """
-        name = os.fspath(path)
         try:
-            with open(name, encoding="utf-8-sig", newline="") as f:
-                text = f.read()
-        except OSError as exc:
-            raise ChannelConfigError(f"TraceDelay: path={name!r} cannot be read: {exc}") from exc
-        return cls(_parse_trace_csv(text, name), loop=loop, source=name)
+            values = read_trace_csv(path)
+        except TraceFileError as exc:
+            raise ChannelConfigError(f"TraceDelay: {exc}") from exc
+        return cls(values, loop=loop, source=os.fspath(path))
 
     @property
     def position(self) -> int:
@@ -470,64 +464,6 @@ class TraceDelay:
     def reset(self) -> None:
         """Restart the replay from the first value."""
         self._cursor.index = 0
-
-
-def _parse_trace_csv(text: str, name: str) -> tuple[float, ...]:
-    """Delays (s) of a trace CSV; see :meth:`TraceDelay.from_csv` for the format."""
-    column: int | None = None  # index of the delay column once a header has been seen
-    header_seen = False
-    values: list[float] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        content = line.split("#", 1)[0].strip()
-        if not content:
-            continue
-        cells = [c.strip() for c in next(csv.reader(io.StringIO(content)))]
-        if not values and not header_seen and not _is_number(cells[0]):
-            header_seen = True
-            names = [c.lower() for c in cells]
-            matches = [i for i, c in enumerate(names) if c in ("delay", "delay_s")]
-            if len(matches) != 1:
-                rule = "names none" if not matches else "names more than one"
-                raise ChannelConfigError(
-                    f"TraceDelay: {name}:{lineno}: header {cells!r} {rule} of the columns "
-                    "'delay', 'delay_s'"
-                )
-            column = matches[0]
-            continue
-        if column is None and len(cells) != 1:
-            raise ChannelConfigError(
-                f"TraceDelay: {name}:{lineno}: {content!r} has {len(cells)} columns; without a "
-                "header naming a 'delay' or 'delay_s' column the file must have one column"
-            )
-        index = 0 if column is None else column
-        if index >= len(cells):
-            raise ChannelConfigError(
-                f"TraceDelay: {name}:{lineno}: {content!r} has no column {index + 1} (delay)"
-            )
-        cell = cells[index]
-        try:
-            value = float(cell)
-        except ValueError:
-            raise ChannelConfigError(
-                f"TraceDelay: {name}:{lineno}: delay {cell!r} is not a number (s)"
-            ) from None
-        if not math.isfinite(value) or value < 0.0:
-            raise ChannelConfigError(
-                f"TraceDelay: {name}:{lineno}: delay {cell!r} must be a finite number >= 0 (s)"
-            )
-        values.append(value)
-    if not values:
-        raise ChannelConfigError(f"TraceDelay: {name}: the file holds no delay value")
-    return tuple(values)
-
-
-def _is_number(cell: str) -> bool:
-    """Whether a CSV cell parses as a float (including nan/inf, rejected later by value)."""
-    try:
-        float(cell)
-    except ValueError:
-        return False
-    return True
 
 
 # Required and optional parameters of each kind, for make_delay_model's checks and messages.

@@ -14,7 +14,8 @@ from mcap.writer import Writer as McapWriter
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Float64
 
-from ncs_testbed.recording.reader import load, messages, read_report
+from ncs_testbed.recording.arrays import load
+from ncs_testbed.recording.reader import messages, read_report
 from ncs_testbed.recording.schema import RecordingError, message_definition
 from ncs_testbed.recording.writer import BagWriter
 

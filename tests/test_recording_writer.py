@@ -13,13 +13,14 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.recording.qos import (
     normalize_profile,
     offered_qos_profiles_yaml,
     parse_offered_qos_profiles,
     profile_from_fields,
 )
-from ncs_testbed.recording.reader import load, read_report
+from ncs_testbed.recording.reader import read_report
 from ncs_testbed.recording.schema import RecordingError, message_definition, type_hash
 from ncs_testbed.recording.writer import BagWriter
 

@@ -26,10 +26,11 @@ import pytest
 import scipy.signal
 import scipy.stats
 
+from dc_motor_sim.discretize import discretize_motor
 from dc_motor_sim.load import LoadSchedule, scenario
 from dc_motor_sim.model import AYASUN_2013, DCMotorParams, MotorParameterError, zoh_discretize
 from dc_motor_sim.presets import get_lab_motor, get_motor
-from dc_motor_sim.simulator import MotorSimulator, Sample, discretize_motor
+from dc_motor_sim.simulator import MotorSimulator, Sample
 
 MS = 1_000_000  # ns
 S = 1_000_000_000  # ns

@@ -9,8 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import emit_json
+from ncs_testbed.recording.arrays import Recording, TopicData, load
 from ncs_testbed.recording.inspect import summarize
-from ncs_testbed.recording.reader import Recording, TopicData, load
 from ncs_testbed.recording.schema import RecordingError
 
 __all__ = ["csv_name", "register", "run", "write_csv"]

@@ -22,7 +22,7 @@ import numpy as np
 
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.spec import LoopSpec, RelaySpec
 
 __all__ = ["RunOutcome", "RunSettings", "run_at_delay", "split_delay_ns"]

@@ -3,21 +3,16 @@
 :mod:`~ncs_testbed.recording.schema` (message definitions, header stamps),
 :mod:`~ncs_testbed.recording.qos` (rosbag2's ``offered_qos_profiles`` YAML),
 :mod:`~ncs_testbed.recording.writer` (:class:`BagWriter`),
-:mod:`~ncs_testbed.recording.reader` (:func:`load`, :func:`messages`, :func:`read_report`,
-tolerant of files cut by a crash) and :mod:`~ncs_testbed.recording.inspect`. None of them
-imports rclpy; the recorder and replay nodes live in :mod:`ncs_testbed.ros`.
+:mod:`~ncs_testbed.recording.reader` (:func:`messages`, :func:`read_report`, tolerant of files
+cut by a crash), :mod:`~ncs_testbed.recording.arrays` (:func:`load`: numpy arrays per topic) and
+:mod:`~ncs_testbed.recording.inspect`. None of them imports rclpy; the recorder and replay nodes
+live in :mod:`ncs_testbed.ros`.
 """
 
+from ncs_testbed.recording.arrays import Recording, TopicData, load
 from ncs_testbed.recording.inspect import inspect_recording
 from ncs_testbed.recording.qos import offered_qos_profiles_yaml, parse_offered_qos_profiles
-from ncs_testbed.recording.reader import (
-    ReadReport,
-    Recording,
-    TopicData,
-    load,
-    messages,
-    read_report,
-)
+from ncs_testbed.recording.reader import ReadReport, messages, read_report
 from ncs_testbed.recording.schema import (
     RecordingError,
     first_field_is_header,

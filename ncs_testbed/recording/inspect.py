@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from ncs_testbed.recording.reader import Recording, TopicData, load
+from ncs_testbed.recording.arrays import Recording, TopicData, load
 
 __all__ = [
     "HOPS",

@@ -15,7 +15,7 @@ exceeds ``chunk_size`` bytes, or when it spans ``max_chunk_interval_ns`` of log 
 ``max_chunk_age_s`` of wall time (through ``mcap.writer.Writer.flush``, which closes the chunk
 in progress). The file object is flushed to the OS after every chunk, so a process killed by
 SIGKILL leaves a file readable up to its last complete chunk by
-:func:`ncs_testbed.recording.reader.load`. No fsync: the data is safe from a crash of the
+:func:`ncs_testbed.recording.arrays.load`. No fsync: the data is safe from a crash of the
 process, not from one of the machine. A topic that goes silent leaves its last chunk open;
 call :meth:`BagWriter.flush` from a timer if that matters.
 """

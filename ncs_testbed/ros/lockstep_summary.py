@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros.lockstep_run import LockstepRun
 from ncs_testbed.ros.summary import response_figures
 

@@ -29,7 +29,7 @@ from dc_motor_sim.simulator import MotorSimulator
 from delay_relay.channel import Channel
 from ncs_testbed.experiments.modefit import fit_dominant_mode
 from ncs_testbed.margins.sampled import sampled_delay_margin
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.law import PILaw

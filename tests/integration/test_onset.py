@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 
 pytestmark = pytest.mark.integration
 

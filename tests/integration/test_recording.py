@@ -18,7 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
 from ncs_testbed.ros.recorder import DEFAULT_TOPICS
