@@ -9,8 +9,8 @@ Neither document, in the text held here, writes the measures out: the 002 excerp
 first line of §II.3, and 003 refers to outside pages for them. The formulas below are therefore
 the standard textbook ones, chosen to match how the documents use them; each docstring says
 what is taken from where. In particular the settling band is 2 % (``band=0.02``): document 003
-gives no band (neither 2 % nor 5 %), and 2 % is the band the run summary already uses
-(:func:`ncs_testbed.ros.summary.response_figures`).
+gives no band (neither 2 % nor 5 %), and 2 % is the usual choice. The run summary
+(:mod:`ncs_testbed.ros.summary`) reports the same measures through :func:`summary_figures`.
 
 All measures are computed on the samples at or after the step instant ``t_step``; times are
 measured from ``t_step``. The response is taken in the direction of the step, so a step down
@@ -24,11 +24,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["DEFAULT_BAND", "StepQuality", "step_quality"]
+__all__ = ["DEFAULT_BAND", "StepQuality", "step_quality", "summary_figures"]
 
 # Settling band as a fraction of the step size |reference - initial|. Document 003 gives none;
-# 2 % is the usual choice and the one the run summary (ncs_testbed.ros.summary) reports.
+# 2 % is the usual choice.
 DEFAULT_BAND = 0.02
+
+# The run summary judges the final value over the last tenth of its record.
+_SUMMARY_TAIL_FRACTION = 0.1
 
 # Rise-time levels, fractions of the final change (the usual 10 % -> 90 % rise time).
 _RISE_LOW = 0.1
@@ -156,7 +159,7 @@ def step_quality(
     sign = math.copysign(1.0, step)
     width = band * abs(step)  # half-width of the band, rad/s
 
-    in_tail = t_arr >= t_arr[-1] - tail
+    in_tail = _in_tail(t_arr, tail)
     tail_y = y_arr[in_tail]
     steady = float(np.ptp(tail_y)) <= 2.0 * width
     final = float(np.mean(tail_y)) if steady else reference
@@ -181,6 +184,60 @@ def step_quality(
         band=float(band),
         settled=settled,
     )
+
+
+def summary_figures(t: np.ndarray, y: np.ndarray, setpoint: float) -> dict[str, float]:
+    """The run summary's figures of a set-point step from rest at t = 0, by :func:`step_quality`.
+
+    The tail over which the final value is judged is the last 10 % of the record, the band
+    :data:`DEFAULT_BAND`, and the speed before the step 0.
+
+    Parameters
+    ----------
+    t : numpy.ndarray
+        Sample times from the step, s, >= 0 and strictly increasing.
+    y : numpy.ndarray
+        Speed, rad/s, finite.
+    setpoint : float
+        Reference after the step, rad/s.
+
+    Returns
+    -------
+    dict
+        ``final`` (mean over the tail, rad/s), ``steady_state_error`` (rad/s, NaN when the tail
+        is not steady), ``peak`` (the largest speed in the step direction, rad/s), ``peak_time``
+        (s, NaN without a maximum above the final value), ``overshoot`` (%) and
+        ``settling_time`` (s, NaN when the record does not settle), each as
+        :class:`StepQuality` defines it. Empty when there is nothing to measure: fewer than two
+        samples, a zero setpoint, or samples that break the rules above.
+    """
+    t_arr = np.asarray(t, dtype=float)
+    y_arr = np.asarray(y, dtype=float)
+    if t_arr.ndim != 1 or t_arr.shape != y_arr.shape or t_arr.size < 2 or setpoint == 0:
+        return {}
+    if not (
+        np.all(np.isfinite(t_arr))
+        and np.all(np.isfinite(y_arr))
+        and t_arr[0] >= 0.0
+        and np.all(np.diff(t_arr) > 0.0)
+    ):
+        return {}
+    tail = _SUMMARY_TAIL_FRACTION * float(t_arr[-1] - t_arr[0])
+    q = step_quality(t_arr, y_arr, reference=setpoint, tail=tail)
+    k = int(np.argmax(y_arr * math.copysign(1.0, setpoint)))
+    return {
+        "final": float(np.mean(y_arr[_in_tail(t_arr, tail)])),
+        "steady_state_error": q.steady_state_error,
+        "peak": float(y_arr[k]),
+        "peak_time": q.peak_time,
+        "overshoot": q.overshoot,
+        "settling_time": q.settling_time if q.settled else math.nan,
+    }
+
+
+def _in_tail(t: np.ndarray, tail: float) -> np.ndarray:
+    """Mask of the samples in the last ``tail`` seconds of the record."""
+    return t >= t[-1] - tail
 
 
 def _validated(

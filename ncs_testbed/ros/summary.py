@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from ncs_testbed.experiments.response import summary_figures
 from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.spec import LoopSpec
 
@@ -31,28 +32,11 @@ def response_figures(t: np.ndarray, y: np.ndarray, setpoint: float) -> dict[str,
     Returns
     -------
     dict
-        ``final`` (mean over the last 10 % of the record, rad/s), ``steady_state_error``
-        (setpoint − final, rad/s), ``peak`` (rad/s), ``peak_time`` (s), ``overshoot`` (% of the
-        setpoint), ``settling_time`` (s, last exit from the ±2 % band; nan if it never settles).
+        ``final``, ``steady_state_error``, ``peak``, ``peak_time``, ``overshoot`` and
+        ``settling_time``, as :func:`ncs_testbed.experiments.response.summary_figures` computes
+        them (empty when there is nothing to measure).
     """
-    if len(y) == 0 or setpoint == 0:
-        return {}
-    tail = y[int(0.9 * len(y)) :]
-    final = float(np.mean(tail))
-    k = int(np.argmax(y * np.sign(setpoint)))
-    band = 0.02 * abs(setpoint)
-    outside = np.nonzero(np.abs(y - setpoint) > band)[0]
-    settled = len(outside) == 0 or outside[-1] < len(y) - 1
-    return {
-        "final": final,
-        "steady_state_error": setpoint - final,
-        "peak": float(y[k]),
-        "peak_time": float(t[k]),
-        "overshoot": max(0.0, 100.0 * (y[k] - setpoint) / setpoint),
-        "settling_time": float(t[outside[-1] + 1])
-        if len(outside) and settled
-        else (0.0 if settled else math.nan),
-    }
+    return summary_figures(t, y, setpoint)
 
 
 def summarize(
