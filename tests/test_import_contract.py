@@ -29,8 +29,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 ROOT = Path(__file__).resolve().parents[1]
 _NOT_PACKAGES = frozenset(("tests", "benchmarks"))
 
@@ -63,15 +61,6 @@ def is_pure(path: Path) -> bool:
     """Whether the module at ``path`` is held to the no-rclpy contract."""
     rel = path.relative_to(ROOT).as_posix()
     return not (rel.startswith(_ROS_PREFIXES) or rel in _ROS_FILES or path.name == "node.py")
-
-
-# Pure modules that still import rclpy, with the path by which they do. Each entry is checked to
-# still hold (so fixing the module makes this test fail until the entry is removed); they are
-# left out of the main check, which would otherwise stop seeing anything after the first.
-_KNOWN_RCLPY = {
-    "ncs_testbed.experiments.report": "ncs_testbed.cli._common; ncs_testbed.cli imports rclpy",
-    "ncs_testbed.experiments.sweep": "ncs_testbed.cli._common; ncs_testbed.cli imports rclpy",
-}
 
 
 def pure_modules() -> list[str]:
@@ -147,22 +136,13 @@ def test_module_discovery_sees_the_packages():
 
 
 def test_pure_modules_do_not_import_rclpy():
-    names = [n for n in pure_modules() if n not in _KNOWN_RCLPY]
-    report = run_check(names)
+    report = run_check(pure_modules())
     assert not report["preloaded"], "rclpy is imported at interpreter start-up"
     assert not report["errors"], f"pure modules that do not import: {report['errors']}"
     assert report["after"] is None, (
         f"rclpy entered sys.modules while importing {report['after']}; "
         f"project frames when it was requested: {report['blame']}"
     )
-
-
-@pytest.mark.parametrize("name", sorted(_KNOWN_RCLPY))
-def test_known_violations_still_hold(name):
-    # A known violation that is gone must leave _KNOWN_RCLPY, so that the main check covers it.
-    assert name in pure_modules()
-    report = run_check([name])
-    assert report["after"] == name, f"{name} no longer imports rclpy: remove it from _KNOWN_RCLPY"
 
 
 def test_the_rclpy_check_can_fail():

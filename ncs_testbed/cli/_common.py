@@ -8,13 +8,12 @@ import math
 import sys
 from typing import Any
 
-import numpy as np
-
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
+from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.characteristic import loop_equation, paper_equation
 from ncs_testbed.margins.quasipoly import QuasiPolynomial
 
-__all__ = ["add_loop_options", "emit_json", "equation_from_args", "finite_or_none"]
+__all__ = ["add_loop_options", "emit_json", "equation_from_args"]
 
 
 def _finite(text: str) -> float:
@@ -65,23 +64,6 @@ def equation_from_args(args: argparse.Namespace) -> QuasiPolynomial:
         return paper_equation(args.kp, args.ki)
     motor = get_motor(args.motor, alpha=args.alpha, rated_voltage=args.voltage)
     return loop_equation(motor, args.kp, args.ki, args.kd)
-
-
-def finite_or_none(value: Any) -> Any:
-    """Replace non-finite floats by None (JSON has no inf or nan), recursively."""
-    if isinstance(value, dict):
-        return {k: finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_or_none(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return finite_or_none(value.tolist())
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
 
 
 def emit_json(obj: Any) -> None:

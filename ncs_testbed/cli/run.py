@@ -15,7 +15,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from ncs_testbed.cli._common import emit_json, finite_or_none
+from ncs_testbed.cli._common import emit_json
+from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.ros.launcher import running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep

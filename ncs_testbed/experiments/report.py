@@ -6,9 +6,9 @@ import json
 import math
 from pathlib import Path
 
-from ncs_testbed.cli._common import finite_or_none
 from ncs_testbed.experiments.figures import plot_quality, plot_sigma, plot_three_delays
 from ncs_testbed.experiments.onset import OnsetResult
+from ncs_testbed.jsonable import finite_or_none
 
 __all__ = ["write_onset_report"]
 

@@ -21,9 +21,9 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any, TextIO
 
-from ncs_testbed.cli._common import finite_or_none
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
+from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.paper import PAPER_KI, PAPER_KP
 
 __all__ = ["COLUMNS", "load_grid", "point_key", "run_sweep"]
