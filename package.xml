@@ -20,6 +20,12 @@
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>
+  <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <!-- The MCAP readers and writers have no rosdep key in rosdistro (mcap_vendor is the C++
+       library): install them from PyPI, as requirements.txt pins them.
+       no rosdep key: mcap (PyPI mcap)
+       no rosdep key: mcap_ros2 (PyPI mcap-ros2-support) -->
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>

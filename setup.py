@@ -27,8 +27,8 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/config", glob("config/*")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
-        # The layout `ros2 run ncs_testbed <exe>` searches: pip ignores setup.cfg's
-        # install_scripts, so the executables are shipped as data files as well.
+        # The nodes, in the layout `ros2 run ncs_testbed <exe>` searches, and only there: pip
+        # ignores setup.cfg's install_scripts, so console scripts could not land here.
         (f"lib/{PACKAGE}", glob("bin/*")),
     ],
     install_requires=[
@@ -39,18 +39,11 @@ setup(
         "mcap>=1.2,<2",
         "mcap-ros2-support>=0.5,<1",
         "matplotlib>=3.8,<4",
+        "PyYAML>=6,<7",
     ],
     extras_require={"test": ["pytest>=8", "hypothesis>=6.100", "ruff>=0.6"]},
     zip_safe=True,
-    entry_points={
-        "console_scripts": [
-            "ncs-testbed = ncs_testbed.cli:main",
-            "dc_motor_sim = dc_motor_sim.node:main",
-            "pi_controller = pi_controller.node:main",
-            "delay_relay = delay_relay.node:main",
-            "recorder = ncs_testbed.ros.recorder:main",
-            "replay = ncs_testbed.ros.replay:main",
-            "lockstep_clock = ncs_lockstep.owner:main",
-        ]
-    },
+    # The command line is a console script on PATH (<prefix>/bin), not a node: `ros2 run`
+    # is for the nodes above, and a second copy under lib/ would be one executable twice.
+    entry_points={"console_scripts": ["ncs-testbed = ncs_testbed.cli:main"]},
 )

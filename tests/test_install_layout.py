@@ -2,17 +2,19 @@
 
 ros2cli is not installable here, so this checks what ``ros2 run ncs_testbed <exe>`` reads: the
 package marker in the ament resource index, ``share/ncs_testbed/package.xml``, and an executable
-file ``lib/ncs_testbed/<exe>`` under the package prefix. It runs that file, as ros2 run would.
+file ``lib/ncs_testbed/<exe>`` under the package prefix for each node. The command line
+``ncs-testbed`` is a console script on PATH. Each executable is installed exactly once.
 """
 
 import os
 import subprocess
 import sys
+from importlib.metadata import distribution
 from pathlib import Path
 
 import pytest
 
-EXECUTABLES = ["ncs-testbed"]
+CLI = "ncs-testbed"
 NODES = ["dc_motor_sim", "pi_controller", "delay_relay", "recorder", "replay", "lockstep_clock"]
 
 
@@ -30,17 +32,41 @@ def test_package_prefix_is_this_environment(prefix):
     assert prefix.resolve() == Path(sys.prefix).resolve()
 
 
-@pytest.mark.parametrize("exe", EXECUTABLES)
-def test_executable_under_lib(prefix, exe):
-    path = prefix / "lib" / "ncs_testbed" / exe
-    assert path.is_file()
-    assert os.access(path, os.X_OK)
-    env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+def test_cli_is_a_console_script_only(prefix):
+    # A user command, not a node: on PATH, and not a second copy under lib/ncs_testbed.
+    assert not (prefix / "lib" / "ncs_testbed" / CLI).exists()
+    script = prefix / "bin" / CLI
+    assert os.access(script, os.X_OK)
     done = subprocess.run(
-        [str(path), "--version"], capture_output=True, text=True, env=env, timeout=60, check=False
+        [str(script), "--version"], capture_output=True, text=True, timeout=60, check=False
     )
     assert done.returncode == 0, done.stderr
     assert "ncs-testbed" in done.stdout
+
+
+def test_each_executable_installed_exactly_once(prefix):
+    names = {CLI, *NODES}
+    # What the installed distribution recorded, wherever it put it...
+    recorded = [Path(f).name for f in distribution("ncs_testbed").files]
+    assert {n: recorded.count(n) for n in names} == dict.fromkeys(names, 1)
+    # ...and what is on disk in the two places an executable can be looked up.
+    on_disk = [
+        p.name
+        for folder in (prefix / "bin", prefix / "lib" / "ncs_testbed")
+        for p in folder.iterdir()
+        if p.name in names
+    ]
+    assert sorted(on_disk) == sorted(names)
+    assert {p.name for p in (prefix / "lib" / "ncs_testbed").iterdir()} == set(NODES)
+
+
+def test_find_executable_is_the_ros2_run_path(prefix):
+    from ncs_testbed.ros.processes import find_executable
+
+    for exe in NODES:
+        assert find_executable(exe) == prefix / "lib" / "ncs_testbed" / exe
+    with pytest.raises(FileNotFoundError, match="lib/ncs_testbed"):
+        find_executable(CLI)
 
 
 @pytest.mark.parametrize("exe", NODES)

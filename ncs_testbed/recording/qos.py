@@ -213,8 +213,8 @@ def profile_from_fields(
 def offered_qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     """The ``offered_qos_profiles`` text rosbag2 Jazzy writes for these profiles.
 
-    The layout is that of yaml-cpp's block emitter for ``YAML::Dump`` of the sequence: two
-    spaces of indentation, no trailing newline, ``[]`` for no profile.
+    Emitted by PyYAML in the layout of yaml-cpp's block emitter for ``YAML::Dump`` of the
+    sequence: two spaces of indentation, no trailing newline, ``[]`` for no profile.
 
     Parameters
     ----------
@@ -250,22 +250,13 @@ def offered_qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     """
     if isinstance(profiles, (str, bytes, Mapping)):
         raise RecordingError("offered QoS profiles must be a sequence of mappings")
-    lines: list[str] = []
-    for profile in profiles:
-        p = normalize_profile(profile)
-        first = True
-        for key in _ORDER:
-            lead = "- " if first else "  "
-            first = False
-            value = p[key]
-            if isinstance(value, dict):
-                lines.append(f"{lead}{key}:")
-                lines.extend(f"    {k}: {value[k]}" for k in ("sec", "nsec"))
-            elif isinstance(value, bool):
-                lines.append(f"{lead}{key}: {'true' if value else 'false'}")
-            else:
-                lines.append(f"{lead}{key}: {value}")
-    return "\n".join(lines) if lines else "[]"
+    data = [normalize_profile(profile) for profile in profiles]
+    if not data:
+        return "[]"
+    # Block style, keys in rosbag2's order, two-space indentation: what yaml-cpp's emitter
+    # writes for YAML::Dump, so the text also reads the same to a person comparing bags.
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False, indent=2, width=1 << 16)
+    return text.rstrip("\n")
 
 
 def parse_offered_qos_profiles(text: str) -> list[dict[str, Any]]:

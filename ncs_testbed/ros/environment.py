@@ -19,10 +19,22 @@ from pathlib import Path
 
 __all__ = ["DOMAIN_RANGE", "DomainError", "claim_domain", "ros_environment"]
 
-# ROS_DOMAIN_ID 0..232 are valid with Fast DDS's default port mapping; 0 is the default domain
-# that other ROS software on the machine uses, so it is never taken.
-DOMAIN_RANGE = range(1, 233)
+# The ROS docs call only 0..101 safe on Linux: above 101 a participant's ports reach into the
+# ephemeral range (32768..60999), where any outgoing connection can take them. 0 is the default
+# domain that other ROS software on the machine uses, so it is never taken.
+#
+# ros-jazzy-domain-coordinator (what launch_testing uses) is not used here: it claims 1..100 by
+# binding TCP port 32768 + id, which sits in that same ephemeral range (any client socket can
+# hold it and make the domain look taken); a port is per network namespace, so runs started in
+# different namespaces would share a domain; it tries the ids in the same order 1, 2, ... in
+# every process, so parallel runs contend; and an OSError raised inside its ``with`` block is
+# swallowed by its retry loop and surfaces as "generator didn't stop after throw()".
+# A flock is per file, machine-wide, and also released by the kernel on SIGKILL.
+DOMAIN_RANGE = range(1, 102)
+# One lock file per domain in one fixed folder: at most len(DOMAIN_RANGE) files ever exist, and
+# they are reused, never removed (removing one could split a lock between two holders).
 _LOCK_DIR = Path(tempfile.gettempdir()) / "ncs_testbed-domains"
+_RANGE_TEXT = f"{DOMAIN_RANGE.start}..{DOMAIN_RANGE.stop - 1}"
 
 
 class DomainError(RuntimeError):
@@ -36,19 +48,29 @@ def claim_domain(preferred: int | None = None) -> Iterator[int]:
     Parameters
     ----------
     preferred : int, optional
-        A specific domain to claim; by default the domains are tried in random order so that
-        parallel runs rarely contend for the same lock.
+        A specific domain to claim, in :data:`DOMAIN_RANGE`; by default the domains are tried
+        in random order so that parallel runs rarely contend for the same lock.
 
     Yields
     ------
     int
         The domain id.
+
+    Raises
+    ------
+    DomainError
+        ``preferred`` is outside :data:`DOMAIN_RANGE` or held, or every domain is held.
     """
+    valid = isinstance(preferred, int) and not isinstance(preferred, bool)
+    if preferred is not None and not (valid and preferred in DOMAIN_RANGE):
+        # Checked before any file is made: only the domains of the range ever get a lock file.
+        raise DomainError(f"ROS_DOMAIN_ID must be an int in {_RANGE_TEXT}, got {preferred!r}")
     _LOCK_DIR.mkdir(parents=True, exist_ok=True)
-    candidates = [preferred] if preferred is not None else random.sample(DOMAIN_RANGE, 232)
+    if preferred is not None:
+        candidates = [preferred]
+    else:
+        candidates = random.sample(DOMAIN_RANGE, len(DOMAIN_RANGE))
     for domain in candidates:
-        if domain not in DOMAIN_RANGE:
-            raise DomainError(f"ROS_DOMAIN_ID must be in 1..232, got {domain}")
         fd = os.open(_LOCK_DIR / f"{domain}.lock", os.O_CREAT | os.O_RDWR, 0o666)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
@@ -61,7 +83,9 @@ def claim_domain(preferred: int | None = None) -> Iterator[int]:
             fcntl.flock(fd, fcntl.LOCK_UN)
             os.close(fd)
         return
-    raise DomainError("every ROS_DOMAIN_ID in 1..232 is held by another run")
+    if preferred is not None:
+        raise DomainError(f"ROS_DOMAIN_ID {preferred} is held by another run")
+    raise DomainError(f"every ROS_DOMAIN_ID in {_RANGE_TEXT} is held by another run")
 
 
 def ros_environment(

@@ -25,24 +25,24 @@ _PACKAGE = "ncs_testbed"
 
 
 def find_executable(name: str) -> Path:
-    """The path ``ros2 run ncs_testbed <name>`` would run, or the console script beside Python.
+    """The path ``ros2 run ncs_testbed <name>`` would run: ``<prefix>/lib/ncs_testbed/<name>``.
+
+    The prefixes are those of ``AMENT_PREFIX_PATH`` (this environment's ``sys.prefix`` when it
+    is unset). The nodes are installed there and nowhere else.
 
     Raises
     ------
     FileNotFoundError
-        If neither exists (the package is not installed: run scripts/bootstrap.sh).
+        If no prefix has it (the package is not installed: run scripts/bootstrap.sh).
     """
     prefixes = os.environ.get("AMENT_PREFIX_PATH", sys.prefix).split(os.pathsep)
     for prefix in prefixes:
         candidate = Path(prefix) / "lib" / _PACKAGE / name
         if candidate.is_file() and os.access(candidate, os.X_OK):
             return candidate
-    fallback = Path(sys.executable).parent / name
-    if fallback.is_file():
-        return fallback
     raise FileNotFoundError(
         f"executable {name!r} of package {_PACKAGE} not found under lib/{_PACKAGE} of "
-        f"{prefixes} nor beside {sys.executable}: install the package (scripts/bootstrap.sh)"
+        f"{prefixes}: install the package (scripts/bootstrap.sh)"
     )
 
 

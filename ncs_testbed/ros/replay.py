@@ -4,6 +4,7 @@ The serialized bytes of each recorded message are published unchanged on its top
 ``t0 + (log_time − first log_time)/rate`` in wall time. With ``clock`` the node also publishes
 ``/clock`` (rosgraph_msgs/Clock) carrying each message's log_time just before the message, like
 ``ros2 bag play --clock``, so that nodes with ``use_sim_time`` follow the recording's time.
+Each topic is offered with the QoS its recorded publishers offered, as ``ros2 bag play`` does.
 
 The pacing loop is the relay's: wake a little early, spin the rest, with the timer slack at
 1 ns; the schedule error of every message is measured and reported.
@@ -32,7 +33,9 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
 from ncs_testbed.recording.msgtypes import message_class
+from ncs_testbed.recording.qos import parse_offered_qos_profiles
 from ncs_testbed.recording.schema import RecordingError
+from ncs_testbed.ros.playback_qos import offer_for
 
 __all__ = ["DEFAULT_EXCLUDED", "ReplayStats", "Replayer", "main"]
 
@@ -63,16 +66,39 @@ class ReplayStats:
         }
 
 
-def _channels(path: Path) -> dict[str, str]:
-    """Topic → type name, from the summary, or by a full read if the file has none (cut off)."""
+@dataclass(frozen=True)
+class _Channel:
+    type_name: str
+    offered_qos_profiles: str  # the channel metadata, "" when there is none
+
+
+def _channels(path: Path) -> dict[str, _Channel]:
+    """Topic → channel, from the summary, or by a full read if the file has none (cut off)."""
     try:
         with open(path, "rb") as f:
             summary = make_reader(f).get_summary()
     except (McapError, OSError, EOFError):
         summary = None
     if summary is not None and summary.channels:
-        return {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
-    return {topic: type_name for topic, type_name, _, _ in _records(path, None)}
+        return {
+            c.topic: _Channel(
+                summary.schemas[c.schema_id].name, c.metadata.get("offered_qos_profiles", "")
+            )
+            for c in summary.channels.values()
+        }
+    found: dict[str, _Channel] = {}
+    try:
+        with open(path, "rb") as f:
+            for schema, channel, _ in make_reader(f).iter_messages():
+                if schema is None or channel.message_encoding != "cdr":
+                    raise RecordingError(f"{channel.topic}: not a ROS 2 (CDR) channel")
+                found.setdefault(
+                    channel.topic,
+                    _Channel(schema.name, channel.metadata.get("offered_qos_profiles", "")),
+                )
+    except (McapError, OSError, EOFError) as exc:
+        raise RecordingError(f"cannot read {path}: {exc}") from None
+    return found
 
 
 def _records(path: Path, topics: Sequence[str] | None) -> Iterator[tuple[str, str, int, bytes]]:
@@ -105,6 +131,12 @@ class Replayer:
         Topics to replay (default: all but :data:`DEFAULT_EXCLUDED`).
     clock : bool
         Also publish /clock from the log times.
+
+    Each topic is published with the QoS its recording offered (the channel metadata
+    ``offered_qos_profiles``), by rosbag2's rule: see :mod:`ncs_testbed.ros.playback_qos`.
+    A channel without that metadata, or whose publishers offered different QoS, gets
+    :func:`~ncs_testbed.ros.playback_qos.fallback_qos` (reliable, volatile, keep-last 1000).
+    The profile used per topic is in :attr:`qos`.
     """
 
     def __init__(
@@ -123,13 +155,21 @@ class Replayer:
         self._pubs: dict[str, object] = {}
         self._clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
         self.stats = ReplayStats()
+        self.qos: dict[str, QoSProfile] = {}
         # Create every publisher first, so that subscribers can match before the first message.
-        for topic, type_name in _channels(self.path).items():
+        for topic, channel in _channels(self.path).items():
             if (self.topics is None and topic not in DEFAULT_EXCLUDED) or (
                 self.topics is not None and topic in self.topics
             ):
+                qos, source = offer_for(parse_offered_qos_profiles(channel.offered_qos_profiles))
+                if source == "mixed":
+                    node.get_logger().warning(
+                        f"{topic}: the recorded publishers offered different QoS; replaying "
+                        "with the fallback (reliable, volatile), as ros2 bag play does"
+                    )
+                self.qos[topic] = qos
                 self._pubs[topic] = node.create_publisher(
-                    message_class(type_name), topic, QoSProfile(depth=1000)
+                    message_class(channel.type_name), topic, qos
                 )
 
     def _selected(self) -> Iterator[tuple[str, str, int, bytes]]:
