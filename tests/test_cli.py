@@ -145,3 +145,72 @@ def test_margin_without_sample_period_has_null_sampled(capsys):
 def test_margin_sample_period_needs_physical_coefficients(capsys):
     assert main(["margin", "--sample-period", "0.001", "--coefficients", "paper"]) == 2
     assert "physical" in capsys.readouterr().err
+
+
+# -- run: delay flags (parsed and validated in-process; nothing is started) --------------------
+
+
+def run_spec(*argv):
+    from ncs_testbed.cli import build_parser
+    from ncs_testbed.cli.run import spec_from_args
+
+    return spec_from_args(build_parser().parse_args(["run", *argv]))
+
+
+@pytest.mark.parametrize(
+    ("argv", "model", "fields"),
+    [
+        (["--feedforward-delay", "0.02"], "constant", {"delay": 0.02}),
+        (["--feedforward-delay", "constant:delay=0.02"], "constant", {"delay": 0.02}),
+        (["--feedforward-delay", "uniform:low=0.01,high=0.03"], "uniform",
+         {"delay_low": 0.01, "delay_high": 0.03}),
+        (["--feedforward-delay", "2e-2"], "constant", {"delay": 0.02}),
+    ],
+)  # fmt: skip
+def test_run_delay_is_a_number_or_a_model(capsys, argv, model, fields):
+    spec = run_spec(*argv)
+    assert spec.feedforward.delay_model == model
+    for name, value in fields.items():
+        assert getattr(spec.feedforward, name) == value
+    assert spec.feedback.delay_model == "constant"
+    assert spec.feedback.delay == 0.0
+    assert capsys.readouterr().err == ""  # the new names never warn
+
+
+@pytest.mark.parametrize("path", ["feedback", "feedforward"])
+def test_run_deprecated_delay_alias_warns_once_and_still_works(capsys, path):
+    old = run_spec(f"--delay-{path}", "0.03")
+    err = capsys.readouterr().err
+    assert err == f"ncs-testbed run: warning: --delay-{path} is deprecated, use --{path}-delay S\n"
+    assert getattr(old, path) == getattr(run_spec(f"--{path}-delay", "0.03"), path)
+    assert getattr(old, path).delay == 0.03
+
+
+def test_run_delay_and_its_alias_together_are_refused(capsys):
+    from ncs_testbed.spec import SpecError
+
+    with pytest.raises(SpecError, match="deprecated alias"):
+        run_spec("--feedback-delay", "0.01", "--delay-feedback", "0.02")
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("-0.1", "delay"), ("nan", "delay"), ("warp:speed=9", "unknown model"), ("0.1s", "unknown")],
+)
+def test_run_bad_delay_refused(value, message):
+    from ncs_testbed.spec import SpecError
+
+    with pytest.raises(SpecError, match=message):
+        run_spec("--feedback-delay", value)
+
+
+def test_replay_start_delay_and_its_deprecated_alias(capsys):
+    from ncs_testbed.cli import build_parser
+
+    parser = build_parser()
+    assert parser.parse_args(["replay", "x.mcap", "--start-delay", "2.5"]).start_delay == 2.5
+    assert capsys.readouterr().err == ""
+    assert parser.parse_args(["replay", "x.mcap", "--delay", "2.5"]).start_delay == 2.5
+    err = capsys.readouterr().err
+    assert err == "ncs-testbed replay: warning: --delay is deprecated, use --start-delay S\n"
+    assert parser.parse_args(["replay", "x.mcap"]).start_delay == 1.0

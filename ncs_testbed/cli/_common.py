@@ -14,7 +14,13 @@ from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
 from ncs_testbed.margins.characteristic import loop_equation, paper_equation
 from ncs_testbed.margins.quasipoly import QuasiPolynomial
 
-__all__ = ["add_loop_options", "emit_json", "equation_from_args", "finite_or_none"]
+__all__ = [
+    "add_deprecated_alias",
+    "add_loop_options",
+    "emit_json",
+    "equation_from_args",
+    "finite_or_none",
+]
 
 
 def _finite(text: str) -> float:
@@ -26,6 +32,30 @@ def _finite(text: str) -> float:
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
     return value
+
+
+def add_deprecated_alias(
+    parser: argparse.ArgumentParser | argparse._ArgumentGroup,
+    old: str,
+    new: str,
+    *,
+    dest: str,
+    value_type: Any = str,
+    metavar: str | None = None,
+) -> None:
+    """Keep ``old`` working for one release: it stores into ``dest`` and warns on stderr.
+
+    The option is hidden from ``--help``; the warning is one line naming ``new``.
+    """
+
+    class _Deprecated(argparse.Action):
+        def __call__(self, parser, namespace, values, option_string=None):
+            print(f"{parser.prog}: warning: {old} is deprecated, use {new}", file=sys.stderr)
+            setattr(namespace, self.dest, values)
+
+    parser.add_argument(
+        old, dest=dest, type=value_type, metavar=metavar, action=_Deprecated, help=argparse.SUPPRESS
+    )
 
 
 def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = True) -> None:

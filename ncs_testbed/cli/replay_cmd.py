@@ -13,7 +13,7 @@ import rclpy
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
-from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli._common import add_deprecated_alias, emit_json
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.controller_check import check_controller
 from ncs_testbed.ros.replay import Replayer
@@ -34,19 +34,22 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--clock", action="store_true", help="publish /clock from the log times")
     p.add_argument(
-        "--delay",
+        "--start-delay",
         type=float,
         default=1.0,
+        metavar="S",
         help="s to wait before playing, so that subscribers can match (1.0; ros2 bag play's "
         "--delay)",
     )
+    # Its old name read like the loop delays of `run --feedback-delay`; it never delays messages.
+    add_deprecated_alias(p, "--delay", "--start-delay S", dest="start_delay", value_type=float)
     p.add_argument(
         "--wait-for-subscribers",
         type=int,
         default=0,
         metavar="N",
         help="before playing, also wait (up to 30 s) until every replayed topic has at least N "
-        "matched subscribers (default 0: only --delay)",
+        "matched subscribers (default 0: only --start-delay)",
     )
     p.add_argument(
         "--check-controller",
@@ -83,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
         replayer = Replayer(node, args.file, rate=args.rate, topics=args.topics, clock=args.clock)
         executor = EventsExecutor()
         executor.add_node(node)
-        end = time.monotonic() + max(0.0, args.delay)
+        end = time.monotonic() + max(0.0, args.start_delay)
         while time.monotonic() < end and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
         wanted, end = max(0, args.wait_for_subscribers), time.monotonic() + 30.0

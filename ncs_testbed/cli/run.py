@@ -15,14 +15,14 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from ncs_testbed.cli._common import emit_json, finite_or_none
+from ncs_testbed.cli._common import add_deprecated_alias, emit_json, finite_or_none
 from ncs_testbed.ros.launcher import running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
 from ncs_testbed.ros.summary import status_line, summarize
 from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 
-__all__ = ["parse_model", "register", "run"]
+__all__ = ["delay_fields", "parse_model", "register", "run"]
 
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
@@ -93,16 +93,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--v-max", type=float, default=0.0, help="voltage limit, V (0 = none)")
     g.add_argument("--noise-std", type=float, default=0.0, help="speed noise, rad/s (0)")
     g = p.add_argument_group("network (one relay on each path)")
-    g.add_argument("--delay-feedback", type=float, default=None, help="constant τ_B, s")
-    g.add_argument("--delay-feedforward", type=float, default=None, help="constant τ_F, s")
-    for path in ("feedback", "feedforward"):
+    for path, tau in (("feedback", "τ_B"), ("feedforward", "τ_F")):
         g.add_argument(
             f"--{path}-delay",
             default=None,
-            metavar="MODEL",
-            help="constant:delay=S | uniform:low=S,high=S | normal:mean=S,std=S,min=S | "
-            "shifted_exponential:min=S,mean=S | trace:file=CSV",
+            metavar="S|MODEL",
+            help=f"{tau}: a constant in s (e.g. 0.02), or constant:delay=S | uniform:low=S,high=S "
+            "| normal:mean=S,std=S,min=S | shifted_exponential:min=S,mean=S | trace:file=CSV",
         )
+        # The old name of a constant delay: it read too much like --<path>-delay.
+        add_deprecated_alias(
+            g, f"--delay-{path}", f"--{path}-delay S", dest=f"{path}_delay_old", value_type=float,
+            metavar="S",
+        )  # fmt: skip
         g.add_argument(
             f"--{path}-loss",
             default="none",
@@ -141,11 +144,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(run=run)
 
 
-def _relay(args: argparse.Namespace, path: str, constant: float | None) -> RelaySpec:
+def delay_fields(text: str) -> dict[str, Any]:
+    """``--*-delay``: a number of s (a constant delay) or a model spec → RelaySpec fields.
+
+    Raises
+    ------
+    SpecError
+        As :func:`parse_model`, for what is not a number.
+    """
+    try:
+        seconds = float(text)
+    except ValueError:
+        return parse_model(text, _DELAY_KEYS, "delay_model")
+    return {"delay_model": "constant", "delay": seconds}
+
+
+def _relay(args: argparse.Namespace, path: str) -> RelaySpec:
     model = getattr(args, f"{path}_delay")
+    constant = getattr(args, f"{path}_delay_old", None)
     if model is not None and constant is not None:
-        raise SpecError(f"give either --delay-{path} or --{path}-delay, not both")
-    fields = parse_model(model, _DELAY_KEYS, "delay_model") if model else {}
+        raise SpecError(f"give --{path}-delay only (--delay-{path} is its deprecated alias)")
+    fields = delay_fields(model) if model else {}
     if constant is not None:
         fields = {"delay_model": "constant", "delay": float(constant)}
     fields |= parse_model(getattr(args, f"{path}_loss"), _LOSS_KEYS, "loss_model")
@@ -180,8 +199,8 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         v_max=args.v_max,
         noise_std=args.noise_std,
         seed=args.seed,
-        feedback=_relay(args, "feedback", args.delay_feedback),
-        feedforward=_relay(args, "feedforward", args.delay_feedforward),
+        feedback=_relay(args, "feedback"),
+        feedforward=_relay(args, "feedforward"),
         params_file=args.params_file,
         # Lockstep timing does not depend on scheduling: no SCHED_FIFO unless asked for.
         realtime_priority=_default_priority(args.realtime_priority)

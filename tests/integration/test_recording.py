@@ -37,7 +37,7 @@ def recorded_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("rec")
     path = out / "run.mcap"
     done = subprocess.run(
-        [EXE, "run", "--delay-feedforward", "0.02", "--duration", "3", "--record", str(path),
+        [EXE, "run", "--feedforward-delay", "0.02", "--duration", "3", "--record", str(path),
          "--out", str(out / "run"), "--json"],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
@@ -223,7 +223,7 @@ def test_replay_timing_at_rate_1(tmp_path):
                 QoSProfile(depth=1000),
             )  # fmt: skip
             proc = subprocess.Popen(
-                # Wait for this listener: on a loaded machine discovery can outlast --delay.
+                # Wait for this listener: on a loaded machine discovery can outlast --start-delay.
                 [EXE, "replay", str(out), "--json", "--wait-for-subscribers", "1"],
                 env=env,
                 stdout=subprocess.PIPE,

@@ -33,7 +33,7 @@ def _alive(pid: int) -> bool:
 def test_run_prints_summary(tmp_path):
     out = tmp_path / "run"
     done = subprocess.run(
-        [EXE, "run", "--kp", "0.3", "--ki", "1.0", "--delay-feedforward", "0.02",
+        [EXE, "run", "--kp", "0.3", "--ki", "1.0", "--feedforward-delay", "0.02",
          "--duration", "3", "--json", "--out", str(out)],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
@@ -56,7 +56,7 @@ def test_run_prints_summary(tmp_path):
 def test_lockstep_run_prints_summary(tmp_path):
     out = tmp_path / "lockstep"
     done = subprocess.run(
-        [EXE, "run", "--time-mode", "lockstep", "--delay-feedforward", "0.02",
+        [EXE, "run", "--time-mode", "lockstep", "--feedforward-delay", "0.02",
          "--duration", "3", "--json", "--out", str(out)],
         capture_output=True, text=True, timeout=180, check=False,
     )  # fmt: skip
@@ -93,7 +93,9 @@ def test_lockstep_run_prints_summary(tmp_path):
 @pytest.mark.parametrize(
     ("option", "message"),
     [
-        (["--delay-feedforward", "-0.1"], "delay"),
+        (["--feedforward-delay", "-0.1"], "delay"),
+        # The deprecated alias still reaches the same validation, with its warning.
+        (["--delay-feedforward", "-0.1"], "--delay-feedforward is deprecated"),
         (["--feedforward-loss", "bernoulli:p=1.5"], "p"),
         (["--kp", "nan"], "kp must be finite"),
         (["--feedback-delay", "uniform:low=0.03,high=0.01"], "low"),
