@@ -20,6 +20,7 @@ setup(
             "pi_controller*",
             "delay_relay*",
             "ncs_lockstep*",
+            "ncs_nodekit*",
         ]
     ),
     data_files=[

@@ -17,6 +17,7 @@ from pathlib import Path
 from diagnostic_msgs.msg import DiagnosticArray
 from sensor_msgs.msg import JointState
 
+from ncs_nodekit.status_names import TASKS, status_name
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.monitor import parse_value
 from ncs_testbed.ros.processes import ProcessGroup
@@ -42,7 +43,7 @@ def measure(
 
                 def on_diag(msg: DiagnosticArray) -> None:
                     for s in msg.status:
-                        if s.name == "/relay":
+                        if s.name == status_name("relay", TASKS["delay_relay"]):
                             last.clear()
                             last.update({kv.key: parse_value(kv.value) for kv in s.values})
 

@@ -9,7 +9,7 @@ Topics (relative, so remappable):
   and header.stamp the stamp of the measurement the command was computed from. The command
   takes effect at its arrival instant (the model is integrated exactly up to it), and its age
   (arrival − stamp) is recorded;
-- publishes ``diagnostics`` (diagnostic_msgs/DiagnosticArray) every ``diagnostics_period``:
+- publishes ``/diagnostics`` (diagnostic_msgs/DiagnosticArray) every ``diagnostics_period``:
   command-age statistics, counters, watchdog and trip state.
 
 Time modes (parameter ``time_mode``, read-only): ``wall`` samples on a timer at the system clock;
@@ -25,61 +25,31 @@ trips: voltage 0, held, until ``reset_trip`` is set true.
 from __future__ import annotations
 
 import math
-import signal
-import sys
-import threading
 from collections import deque
 
 import numpy as np
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    ParameterType,
-    SetParametersResult,
-)
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.experimental import EventsExecutor
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 
 from dc_motor_sim.load import LoadSchedule
 from dc_motor_sim.model import DCMotorParams, MotorParameterError
-from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
+from dc_motor_sim.parameters import CONSTANTS, PRESET, parameter_table
+from dc_motor_sim.presets import get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from dc_motor_sim.watchdog import CommandWatchdog
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_lockstep.protocol import FOREVER_NS
-from ncs_lockstep.streams import LockstepError
+from ncs_nodekit.diagnostics import ERROR, OK, WARN, Diagnostics, Report
+from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
+from ncs_nodekit.params import declare_table, declare_time_mode
+from ncs_nodekit.timers import replace_timer
 
-# What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
-_STARTUP_ERRORS = (
-    MotorParameterError,
-    InvalidParameterValueException,
-    InvalidParameterTypeException,
-)
-TIME_MODES = ("wall", "lockstep")
+__all__ = ["DCMotorNode", "main"]
 
-__all__ = ["TIME_MODES", "DCMotorNode", "main"]
-
-_CONSTANTS = {
-    "J": "rotor and load inertia, kg·m²",
-    "La": "armature inductance, H",
-    "Ra": "armature resistance, Ω",
-    "B": "viscous friction, N·m·s/rad",
-    "K": "torque constant, N·m/A",
-    "Ka": "back-EMF constant, V·s/rad",
-}
 # Command ages kept for the statistics: a bounded window (about 4 s at 1 kHz).
 _AGE_WINDOW = 4096
-
-
-def _range(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
 
 
 class DCMotorNode(Node):
@@ -95,96 +65,10 @@ class DCMotorNode(Node):
 
     def __init__(self, node_name: str = "dc_motor_sim", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter(
-            "motor",
-            "ayasun",
-            d(description=f"motor preset: {', '.join(MOTOR_PRESETS)}", read_only=True),
-        )
-        preset = get_motor(str(self.get_parameter("motor").value))
-        for name, text in _CONSTANTS.items():
-            lo = 0.0 if name == "B" else 1e-12
-            self.declare_parameter(
-                name,
-                float(getattr(preset, name)),
-                d(
-                    description=f"{text} (default: the preset's)",
-                    floating_point_range=_range(lo, 1e6),
-                ),
-            )
-        self.declare_parameter(
-            "rate_hz",
-            1000.0,
-            d(
-                description="sampling rate of motor/state, Hz",
-                floating_point_range=_range(1, 20000),
-            ),
-        )
-        self.declare_parameter(
-            "v_max",
-            0.0,
-            d(description="voltage limit, V (0 = none)", floating_point_range=_range(0, 1e6)),
-        )
-        self.declare_parameter(
-            "load_torque",
-            Parameter.Type.DOUBLE_ARRAY,
-            d(
-                description="load torque steps [t0, T0, t1, T1, ...]: s since start, N·m",
-                type=ParameterType.PARAMETER_DOUBLE_ARRAY,
-            ),
-        )
-        self.declare_parameter(
-            "noise_std",
-            0.0,
-            d(
-                description="speed measurement noise std, rad/s",
-                floating_point_range=_range(0, 1e6),
-            ),
-        )
-        self.declare_parameter(
-            "seed",
-            0,
-            d(
-                description="noise seed",
-                integer_range=[IntegerRange(from_value=0, to_value=2**31 - 1, step=1)],
-            ),
-        )
-        self.declare_parameter(
-            "command_timeout",
-            0.5,
-            d(
-                description="watchdog: zero the voltage after this silence, s (0 = off)",
-                floating_point_range=_range(0, 3600),
-            ),
-        )
-        self.declare_parameter(
-            "omega_trip",
-            0.0,
-            d(
-                description="divergence guard: trip above |ω|, rad/s (0 = off)",
-                floating_point_range=_range(0, 1e9),
-            ),
-        )
-        self.declare_parameter("reset_trip", False, d(description="set true to clear a trip"))
-        self.declare_parameter(
-            "diagnostics_period",
-            1.0,
-            d(description="diagnostics period, s", floating_point_range=_range(0.01, 3600)),
-        )
-
-        self.declare_parameter(
-            "time_mode",
-            "wall",
-            d(description=f"one of {', '.join(TIME_MODES)}", read_only=True),
-        )
-        mode = str(self.get_parameter("time_mode").value)
-        if mode not in TIME_MODES:
-            raise MotorParameterError(
-                f"time_mode must be one of {', '.join(TIME_MODES)}, got {mode!r}"
-            )
-        self._lockstep = mode == "lockstep"
-        if self._lockstep and not self.get_parameter("use_sim_time").value:
-            raise MotorParameterError("time_mode lockstep needs use_sim_time:=true")
+        declare_table(self, (PRESET,))
+        preset = get_motor(str(self.get_parameter(PRESET.name).value))
+        declare_table(self, parameter_table(preset)[1:])
+        self._lockstep = declare_time_mode(self, MotorParameterError)
         now = 0 if self._lockstep else self._now_ns()
         self._sim = MotorSimulator(
             self._motor_params(),
@@ -209,7 +93,6 @@ class DCMotorNode(Node):
         # (the recorder, under load) is caught up from it instead of losing samples.
         qos = LOCKSTEP_QOS if self._lockstep else 100
         self._pub = self.create_publisher(JointState, "motor/state", qos)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
         self.create_subscription(
             JointState, "motor/command", self._on_command, LOCKSTEP_QOS if self._lockstep else 10
         )
@@ -230,8 +113,8 @@ class DCMotorNode(Node):
             )
         else:
             self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)
-        self._diag_timer = self.create_timer(
-            float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics
+        self._diagnostics = Diagnostics(
+            self, "motor", self._report, float(self.get_parameter("diagnostics_period").value)
         )
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
@@ -265,7 +148,7 @@ class DCMotorNode(Node):
         return LoadSchedule.from_flat(list(raw or []))
 
     def _motor_params(self, overrides: dict[str, object] | None = None) -> DCMotorParams:
-        values = {n: self.get_parameter(n).value for n in _CONSTANTS}
+        values = {n: self.get_parameter(n).value for n in CONSTANTS}
         values.update(overrides or {})
         return DCMotorParams(**{k: float(v) for k, v in values.items()})
 
@@ -273,8 +156,8 @@ class DCMotorNode(Node):
         """Refuse what the descriptors cannot express; validation only, no side effects."""
         changes = {p.name: p.value for p in params}
         try:
-            if set(changes) & set(_CONSTANTS):
-                self._motor_params({k: v for k, v in changes.items() if k in _CONSTANTS})
+            if set(changes) & set(CONSTANTS):
+                self._motor_params({k: v for k, v in changes.items() if k in CONSTANTS})
             if "load_torque" in changes:
                 self._load(changes["load_torque"])
         except MotorParameterError as exc:
@@ -284,7 +167,7 @@ class DCMotorNode(Node):
     def _apply_parameters(self, params: list[Parameter]) -> None:
         """Apply accepted changes from now on."""
         names = {p.name for p in params}
-        if names & set(_CONSTANTS):
+        if names & set(CONSTANTS):
             self._sim.set_params(self._motor_params())
         if "v_max" in names:
             self._sim.set_v_max(self._v_max())
@@ -307,15 +190,9 @@ class DCMotorNode(Node):
                     self._last_sample_ns + self._period_ns, self._next_sample_ns
                 )
         elif "rate_hz" in names:
-            self._timer.cancel()
-            self.destroy_timer(self._timer)
-            self._timer = self.create_timer(1.0 / self._rate(), self._on_sample)
+            self._timer = replace_timer(self, self._timer, 1.0 / self._rate(), self._on_sample)
         if "diagnostics_period" in names:
-            self._diag_timer.cancel()
-            self.destroy_timer(self._diag_timer)
-            self._diag_timer = self.create_timer(
-                float(self.get_parameter("diagnostics_period").value), self._publish_diagnostics
-            )
+            self._diagnostics.set_period(float(self.get_parameter("diagnostics_period").value))
         if "reset_trip" in names and self.get_parameter("reset_trip").value:
             self._sim.reset_trip()
             self._trip_reported = False
@@ -396,20 +273,22 @@ class DCMotorNode(Node):
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._state_topic, now)
 
-    def _publish_diagnostics(self) -> None:
-        """Command-age statistics, counters, watchdog and trip state."""
+    def _report(self) -> Report:
+        """Command-age statistics, counters, watchdog and trip state.
+
+        WARN while the watchdog holds the voltage at 0; ERROR while tripped by omega_trip.
+        """
         ages = np.fromiter(self._ages, dtype=float)
-        level = DiagnosticStatus.OK
-        message = "running"
+        level, message = OK, "running"
         if self._watchdog.expired:
-            level, message = DiagnosticStatus.WARN, "watchdog: no commands, voltage 0"
+            level, message = WARN, "watchdog: no commands, voltage 0"
         if self._sim.tripped:
-            level, message = DiagnosticStatus.ERROR, "tripped: |ω| exceeded omega_trip"
+            level, message = ERROR, "tripped: |ω| exceeded omega_trip"
         values = {
             "commands": self._commands,
             "invalid_commands": self._invalid,
-            "command_age_median_s": float(np.median(ages)) if ages.size else math.nan,
-            "command_age_p99_s": float(np.percentile(ages, 99)) if ages.size else math.nan,
+            "command_age_median_s": float(np.median(ages)) if ages.size else None,
+            "command_age_p99_s": float(np.percentile(ages, 99)) if ages.size else None,
             "command_age_window": int(ages.size),
             "voltage": self._sim.voltage,
             "watchdog_expired": self._watchdog.expired,
@@ -419,42 +298,10 @@ class DCMotorNode(Node):
             "tripped": self._sim.tripped,
             "trip_time_ns": self._sim.trip_time_ns,
         }
-        status = DiagnosticStatus(
-            level=level, name=self.get_fully_qualified_name(), message=message
-        )
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self._diag_pub.publish(arr)
+        return Report(level, message, values)
 
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run ncs_testbed dc_motor_sim``; returns the exit code."""
-    # SIGINT/SIGTERM only set a flag: rclpy's own handler would invalidate the context while a
-    # callback may still be publishing, and the node would exit with an error instead of 0.
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    try:
-        node = DCMotorNode()
-        # EventsExecutor: several times the message rate of the default executor here; its
-        # spin() does not return on shutdown, so it is driven by spin_once.
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    except _STARTUP_ERRORS as exc:
-        # A bad start-up parameter: one clear line and exit code 2, never a traceback.
-        print(f"dc_motor_sim: error: {exc}", file=sys.stderr)
-        return 2
-    except LockstepError as exc:
-        print(f"dc_motor_sim: lockstep error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    failures = (startup_failure(MotorParameterError), LOCKSTEP_FAILURE)
+    return run_node("dc_motor_sim", DCMotorNode, args, failures=failures)

@@ -21,55 +21,46 @@ exactly its due time (t + the sampled delay, integer ns), driven by the lockstep
 model's minimum delay. The topics cannot be switched at runtime in lockstep.
 
 Every parameter can be changed at runtime; a value the channel refuses is rejected with its
-reason and the old value stays. Statistics go out on ``diagnostics`` every
-``statistics_period``.
+reason and the old value stays. Statistics go out on ``/diagnostics`` every
+``statistics_period`` (:mod:`ncs_nodekit.diagnostics`): WARN when messages were dropped on queue
+overflow since the last report; ERROR while the input has a publisher but the relay has no
+message type or publisher for it (for example a discovered type that is not installed).
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
-import importlib
-import signal
-import sys
 import threading
 import time
 from collections import deque
 from typing import Any
 
 import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.clock import Clock, ClockType
-from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 
 from delay_relay.channel import ORDER_POLICIES, Channel
-from delay_relay.loss import LOSS_KINDS
-from delay_relay.models import DELAY_KINDS, ChannelConfigError
-from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
+from delay_relay.models import ChannelConfigError
+from delay_relay.parameters import (
+    DELAY_PARAMETERS,
+    LOSS_PARAMETERS,
+    PARAMETERS,
+    delay_model_from_parameters,
+    loss_model_from_parameters,
+)
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_lockstep.protocol import FOREVER_NS
-from ncs_lockstep.streams import LockstepError
+from ncs_nodekit.diagnostics import ERROR, OK, WARN, Diagnostics, Report
+from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, spin_until_stopped, startup_failure
+from ncs_nodekit.msgtypes import MessageTypeError, message_class
+from ncs_nodekit.params import declare_table, declare_time_mode
+from ncs_nodekit.timers import replace_timer
 
-# What a bad start-up parameter raises: our own validation, or rclpy's range and type checks.
-_STARTUP_ERRORS = (
-    ChannelConfigError,
-    InvalidParameterValueException,
-    InvalidParameterTypeException,
-)
-
-__all__ = ["TIME_MODES", "DelayRelayNode", "main"]
-TIME_MODES = ("wall", "lockstep")
+__all__ = ["DelayRelayNode", "main"]
 
 _PR_SET_TIMERSLACK = 29
 _DISCOVERY_PERIOD_S = 0.1
@@ -77,59 +68,7 @@ _IDLE_WAIT_S = 0.05
 # History depth of the relay's endpoints: a burst of this many messages is absorbed without
 # the middleware overwriting any before the relay has taken them.
 _DEPTH = 1000
-
-# Parameter name → (default, description, range or None).
-_PARAMETERS: dict[str, tuple[Any, str, tuple[float, float] | None]] = {
-    "input_topic": ("input", "topic to read (relative names are remappable)", None),
-    "output_topic": ("output", "topic to write", None),
-    "message_type": ("", "pkg/msg/Type; empty = discover from the input's publishers", None),
-    "delay_model": ("constant", f"one of {', '.join(DELAY_KINDS)}", None),
-    "delay": (0.0, "constant delay, s", (0.0, 3600.0)),
-    "delay_low": (0.0, "uniform: lower bound, s", (0.0, 3600.0)),
-    "delay_high": (0.0, "uniform: upper bound, s", (0.0, 3600.0)),
-    "delay_mean": (
-        0.0,
-        "normal: mean; shifted_exponential: mean of the exponential part, s",
-        (0.0, 3600.0),
-    ),
-    "delay_std": (0.0, "normal: standard deviation, s", (0.0, 3600.0)),
-    "delay_min": (0.0, "normal: truncation point; shifted_exponential: minimum, s", (0.0, 3600.0)),
-    "trace_file": ("", "trace: CSV file of per-message delays in s (looped)", None),
-    "loss_model": ("none", f"one of {', '.join(LOSS_KINDS)}", None),
-    "loss_p": (0.0, "bernoulli: loss probability", (0.0, 1.0)),
-    "ge_p_good_to_bad": (0.0, "gilbert_elliott: P(good → bad) per message", (0.0, 1.0)),
-    "ge_p_bad_to_good": (1.0, "gilbert_elliott: P(bad → good) per message", (0.0, 1.0)),
-    "ge_loss_good": (0.0, "gilbert_elliott: loss probability in the good state", (0.0, 1.0)),
-    "ge_loss_bad": (1.0, "gilbert_elliott: loss probability in the bad state", (0.0, 1.0)),
-    "order": ("fifo", f"one of {', '.join(ORDER_POLICIES)}", None),
-    "seed": (0, "seed of the delay and loss draws", (0, 2**31 - 1)),
-    "max_in_flight": (
-        1000,
-        "queue bound; the oldest message is dropped on overflow",
-        (1, 1_000_000),
-    ),
-    "statistics_period": (1.0, "diagnostics period, s", (0.01, 3600.0)),
-}
-
-
-def _descriptor(default: Any, text: str, bounds: tuple[float, float] | None) -> ParameterDescriptor:
-    d = ParameterDescriptor(description=text)
-    if bounds is not None and isinstance(default, float):
-        d.floating_point_range = [FloatingPointRange(from_value=bounds[0], to_value=bounds[1])]
-    elif bounds is not None and isinstance(default, int):
-        d.integer_range = [IntegerRange(from_value=int(bounds[0]), to_value=int(bounds[1]), step=1)]
-    return d
-
-
-def _message_class(type_name: str):
-    """The Python class of ``pkg/msg/Type`` (rosidl_runtime_py is not available here)."""
-    parts = type_name.split("/")
-    if len(parts) != 3 or parts[1] != "msg" or not all(parts):
-        raise ChannelConfigError(f"message_type must look like pkg/msg/Type, got {type_name!r}")
-    try:
-        return getattr(importlib.import_module(f"{parts[0]}.msg"), parts[2])
-    except (ImportError, AttributeError):
-        raise ChannelConfigError(f"message type {type_name!r} is not installed") from None
+_NAMES = tuple(p.name for p in PARAMETERS)
 
 
 def _set_thread_timer_slack(ns: int) -> None:
@@ -153,21 +92,8 @@ class DelayRelayNode(Node):
         self, node_name: str = "delay_relay", *, release_timer: bool = True, **kwargs
     ) -> None:
         super().__init__(node_name, **kwargs)
-        for name, (default, text, bounds) in _PARAMETERS.items():
-            self.declare_parameter(name, default, _descriptor(default, text, bounds))
-        self.declare_parameter(
-            "time_mode",
-            "wall",
-            ParameterDescriptor(description=f"one of {', '.join(TIME_MODES)}", read_only=True),
-        )
-        mode = self.get_parameter("time_mode").value
-        if mode not in TIME_MODES:
-            raise ChannelConfigError(
-                f"time_mode must be one of {', '.join(TIME_MODES)}, got {mode!r}"
-            )
-        self.lockstep = mode == "lockstep"
-        if self.lockstep and not self.get_parameter("use_sim_time").value:
-            raise ChannelConfigError("time_mode lockstep needs use_sim_time:=true")
+        declare_table(self, PARAMETERS)
+        self.lockstep = declare_time_mode(self, ChannelConfigError)
         p = self._values()
         self._lock = threading.Lock()
         self._channel = Channel(
@@ -181,6 +107,8 @@ class DelayRelayNode(Node):
         self._pub = None
         self._pub_key: tuple[str, str] | None = None
         self._type_name = ""
+        self._type_error = ""
+        self._overflow_reported = 0
         self._discovery_timer = None
         self._party = None
         if self.lockstep:
@@ -196,8 +124,7 @@ class DelayRelayNode(Node):
                 publishers=lambda: {self._out_topic: self._pub},
             )
         self._connect()
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self._stats_timer = self.create_timer(p["statistics_period"], self._publish_statistics)
+        self._diagnostics = Diagnostics(self, "relay", self._report, p["statistics_period"])
         self.add_on_set_parameters_callback(self._validate_parameters)
         self.add_post_set_parameters_callback(self._apply_parameters)
         # Without the precise loop of main() (e.g. a node built in a test and spun by any
@@ -211,7 +138,7 @@ class DelayRelayNode(Node):
     # -- parameters ---------------------------------------------------------------------------
 
     def _values(self, changes: dict[str, Any] | None = None) -> dict[str, Any]:
-        values = {n: self.get_parameter(n).value for n in _PARAMETERS}
+        values = {n: self.get_parameter(n).value for n in _NAMES}
         values.update(changes or {})
         return values
 
@@ -226,7 +153,7 @@ class DelayRelayNode(Node):
                     f"order must be one of {', '.join(ORDER_POLICIES)}, got {p['order']!r}"
                 )
             if p["message_type"]:
-                _message_class(p["message_type"])
+                message_class(p["message_type"])
             for name in ("input_topic", "output_topic"):
                 if not p[name]:
                     raise ChannelConfigError(f"{name} must not be empty")
@@ -234,7 +161,7 @@ class DelayRelayNode(Node):
                     raise ChannelConfigError(
                         f"{name} cannot change in lockstep: the other nodes wait for this topic"
                     )
-        except ChannelConfigError as exc:
+        except (ChannelConfigError, MessageTypeError) as exc:
             return SetParametersResult(successful=False, reason=str(exc))
         return SetParametersResult(successful=True)
 
@@ -243,25 +170,9 @@ class DelayRelayNode(Node):
         names = {q.name for q in params}
         p = self._values()
         with self._lock:
-            if names & {
-                "delay_model",
-                "delay",
-                "delay_low",
-                "delay_high",
-                "delay_mean",
-                "delay_std",
-                "delay_min",
-                "trace_file",
-            }:
+            if names & DELAY_PARAMETERS:
                 self._channel.set_delay_model(delay_model_from_parameters(p))
-            if names & {
-                "loss_model",
-                "loss_p",
-                "ge_p_good_to_bad",
-                "ge_p_bad_to_good",
-                "ge_loss_good",
-                "ge_loss_bad",
-            }:
+            if names & LOSS_PARAMETERS:
                 self._channel.set_loss_model(loss_model_from_parameters(p))
             if "order" in names:
                 self._channel.set_order(p["order"])
@@ -273,9 +184,7 @@ class DelayRelayNode(Node):
             self._disconnect()
             self._connect()
         if "statistics_period" in names:
-            self._stats_timer.cancel()
-            self.destroy_timer(self._stats_timer)
-            self._stats_timer = self.create_timer(p["statistics_period"], self._publish_statistics)
+            self._diagnostics.set_period(p["statistics_period"])
         self.get_logger().info(
             "parameters changed: " + ", ".join(f"{q.name}={q.value!r}" for q in params)
         )
@@ -297,20 +206,22 @@ class DelayRelayNode(Node):
 
     def _disconnect(self) -> None:
         """Drop the subscription (and stop discovering); the publisher is kept for reuse."""
-        if self._discovery_timer is not None:
-            self._discovery_timer.cancel()
-            self.destroy_timer(self._discovery_timer)
-            self._discovery_timer = None
+        self._discovery_timer = replace_timer(self, self._discovery_timer, None, self._discover)
+        self._type_error = ""
         if self._sub is not None:
             self.destroy_subscription(self._sub)
             self._sub = None
 
-    def _discover(self) -> None:
-        """Take the type and QoS of the first publisher of the input topic."""
+    def _input_publishers(self) -> list:
+        """The input topic's publishers, other than this node."""
         topic = self.resolve_topic_name(self.get_parameter("input_topic").value)
-        infos = [
+        return [
             i for i in self.get_publishers_info_by_topic(topic) if i.node_name != self.get_name()
         ]
+
+    def _discover(self) -> None:
+        """Take the type and QoS of the first publisher of the input topic."""
+        infos = self._input_publishers()
         if not infos:
             return
         info = infos[0]
@@ -323,10 +234,14 @@ class DelayRelayNode(Node):
         )
         if self.lockstep:
             qos = LOCKSTEP_QOS
-        self._discovery_timer.cancel()
-        self.destroy_timer(self._discovery_timer)
-        self._discovery_timer = None
-        self._create_endpoints(info.topic_type, qos)
+        self._discovery_timer = replace_timer(self, self._discovery_timer, None, self._discover)
+        try:
+            self._create_endpoints(info.topic_type, qos)
+        except MessageTypeError as exc:
+            # Nothing can be relayed until the input or message_type changes: say so in the
+            # diagnostics (ERROR) rather than end the process.
+            self._type_error = str(exc)
+            self.get_logger().error(f"cannot relay {info.topic_type}: {exc}")
 
     def _create_endpoints(self, type_name: str, qos: QoSProfile) -> None:
         """Subscribe raw to the input; publish on the output, reusing the publisher if it fits.
@@ -334,7 +249,7 @@ class DelayRelayNode(Node):
         Keeping a publisher whose type and topic have not changed means that receivers already
         matched to it keep receiving when only the input is switched (no rediscovery gap).
         """
-        msg_class = _message_class(type_name)
+        msg_class = message_class(type_name)
         p = self._values()
         key = (type_name, self.resolve_topic_name(p["output_topic"]))
         if self._pub is None or self._pub_key != key:
@@ -415,19 +330,27 @@ class DelayRelayNode(Node):
             with self._lock:
                 self._channel.record_release_error(start - r.release_ns)
 
-    def _publish_statistics(self) -> None:
-        """Channel counters and delay statistics as one DiagnosticStatus."""
+    def _report(self) -> Report:
+        """Channel counters and delay statistics.
+
+        WARN when messages were dropped on overflow since the last report; ERROR while the
+        input has a publisher but there is no type or publisher to relay it with.
+        """
         with self._lock:
             stats = self._channel.stats().to_dict()
             describe = self._channel.describe()
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name())
-        status.message = f"relaying {self._type_name}" if self._type_name else "waiting for input"
+        overflow = stats["dropped_overflow"] - self._overflow_reported
+        self._overflow_reported = stats["dropped_overflow"]
+        level, message = OK, f"relaying {self._type_name}"
+        if self._pub is None or self._sub is None:
+            level, message = OK, "waiting for input"
+            if self._type_error or self._input_publishers():
+                level = ERROR
+                message = f"cannot relay: {self._type_error or 'no message type yet'}"
+        elif overflow > 0:
+            level, message = WARN, f"queue overflow: {overflow} dropped since the last report"
         values = {**stats, "message_type": self._type_name, "channel": describe}
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self._diag_pub.publish(arr)
+        return Report(level, message, values)
 
 
 class _WakeLead:
@@ -477,31 +400,20 @@ def spin_releasing(
         node.release_due()
 
 
+def _spin(node: DelayRelayNode, executor: rclpy.executors.Executor, stop: threading.Event) -> None:
+    if node.lockstep:
+        spin_until_stopped(node, executor, stop, _IDLE_WAIT_S)
+    else:
+        spin_releasing(node, executor, stop)
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run ncs_testbed delay_relay``; returns the exit code."""
-    # SIGINT/SIGTERM only set a flag, so that shutdown never races a publish (see the motor).
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    try:
-        node = DelayRelayNode(release_timer=False)
-        executor = EventsExecutor()
-        executor.add_node(node)
-        if node.lockstep:
-            while not stop.is_set():
-                executor.spin_once(timeout_sec=_IDLE_WAIT_S)
-        else:
-            spin_releasing(node, executor, stop)
-    except _STARTUP_ERRORS as exc:
-        print(f"delay_relay: error: {exc}", file=sys.stderr)
-        return 2
-    except LockstepError as exc:
-        print(f"delay_relay: lockstep error: {exc}", file=sys.stderr)
-        return 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    failures = (startup_failure(ChannelConfigError, MessageTypeError), LOCKSTEP_FAILURE)
+    return run_node(
+        "delay_relay",
+        lambda: DelayRelayNode(release_timer=False),
+        args,
+        failures=failures,
+        spin=_spin,
+    )

@@ -18,18 +18,14 @@ A lockstep run therefore never hangs.
 from __future__ import annotations
 
 import json
-import signal
-import sys
 import threading
 import time
 from pathlib import Path
 
-import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Int64MultiArray
 
@@ -42,6 +38,7 @@ from ncs_lockstep.protocol import (
     announce_topic,
     decode,
 )
+from ncs_nodekit.main import Failure, run_node
 
 __all__ = ["LockstepAbortError", "LockstepClockNode", "main"]
 
@@ -275,29 +272,25 @@ class LockstepClockNode(Node):
         )
 
 
+def _spin_until_done(
+    node: LockstepClockNode, executor: EventsExecutor, stop: threading.Event
+) -> int:
+    """Spin until the run ends (0) or aborts (raises), or a signal stops it first (130)."""
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=0.05)
+        if node.finished:
+            return 0
+        if node.error:
+            raise LockstepAbortError(node.error)
+    return 130
+
+
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run ncs_testbed lockstep_clock``: 0 when the run ends, 1 on abort."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    code = 130
-    try:
-        node = LockstepClockNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.05)
-            if node.finished:
-                code = 0
-                break
-            if node.error:
-                print(f"lockstep_clock: error: {node.error}", file=sys.stderr)
-                code = 1
-                break
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    return run_node(
+        "lockstep_clock",
+        LockstepClockNode,
+        args,
+        failures=(Failure((LockstepAbortError,), 1),),
+        spin=_spin_until_done,
+    )

@@ -75,9 +75,11 @@ def recording(tmp_path_factory):
             if i % 100 == 99:
                 k = i // 100 + 1
                 t = stamp + COMMAND_NS + 1
-                bag.write(dia, diag(t, {"/feedback": relay_values(k, k)}), t)
-                bag.write(dia, diag(t, {"/feedforward": relay_values(k, 2 * k)}), t + 1)
-                bag.write(dia, diag(t, {"/motor": {"omega": 1.5, "state": "ok"}}), t + 2)
+                bag.write(dia, diag(t, {"feedback: relay": relay_values(k, k)}), t)
+                bag.write(dia, diag(t, {"feedforward: relay": relay_values(k, 2 * k)}), t + 1)
+                bag.write(
+                    dia, diag(t, {"dc_motor_sim: motor": {"omega": 1.5, "state": "ok"}}), t + 2
+                )
     return path
 
 
@@ -100,7 +102,7 @@ def test_relay_counters_and_topics(recording):
     fb, ff = info["relays"]["feedback"], info["relays"]["feedforward"]
     # The last diagnostics (k = 4) count.
     assert fb == {
-        "status": "/feedback",
+        "status": "feedback: relay",
         "received": 400,
         "lost": 4,
         "dropped_overflow": 0,
@@ -109,7 +111,7 @@ def test_relay_counters_and_topics(recording):
     }
     assert ff["lost"] == 8
     assert ff["released"] == 392
-    assert ff["status"] == "/feedforward"
+    assert ff["status"] == "feedforward: relay"
     topics = info["topics"]
     assert topics["/motor/state"]["count"] == N
     assert topics["/motor/state"]["type"] == "sensor_msgs/msg/JointState"
@@ -157,7 +159,7 @@ def test_cli_text(recording, capsys):
     assert "/controller/measurement" in text
     assert "median 3.250" in text
     assert "median 7.500" in text
-    assert "feedback (/feedback): received 400, lost 4" in text
+    assert "feedback (feedback: relay): received 400, lost 4" in text
     assert "file complete" in text
 
 
@@ -186,10 +188,10 @@ def test_cli_csv(recording, tmp_path, capsys):
     assert float(rows[5]["position"]) == -5.0
     with open(out_dir / "_diagnostics.csv", newline="") as f:
         rows = list(csv.DictReader(f))
-    assert "/feedback/lost" in rows[0]
-    assert "/motor/omega" in rows[0]
-    assert rows[0]["/feedback/lost"] == "1.0"
-    assert rows[0]["/motor/omega"] == ""
+    assert "feedback: relay/lost" in rows[0]
+    assert "dc_motor_sim: motor/omega" in rows[0]
+    assert rows[0]["feedback: relay/lost"] == "1.0"
+    assert rows[0]["dc_motor_sim: motor/omega"] == ""
     assert "/motor/state" not in rows[0]
 
 

@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import tempfile
 import threading
 import time
 from pathlib import Path
 
 import rclpy
-from rclpy.experimental import EventsExecutor
-from rclpy.signals import SignalHandlerOptions
 
+from ncs_nodekit.main import run_node
 from ncs_testbed.cli._common import emit_json
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.controller_check import check_controller
@@ -75,14 +73,10 @@ def run(args: argparse.Namespace) -> int:
                 f"setpoint steps {result['max_abs_difference_outside_steps']:.3g} V"
             )
         return 0 if result["matched"] > 0 else 1
-    stop = threading.Event()
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = rclpy.create_node("replay")
-    try:
+    stats: dict = {}
+
+    def play(node, executor, stop: threading.Event) -> int:
         replayer = Replayer(node, args.file, rate=args.rate, topics=args.topics, clock=args.clock)
-        executor = EventsExecutor()
-        executor.add_node(node)
         end = time.monotonic() + max(0.0, args.delay)
         while time.monotonic() < end and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
@@ -94,12 +88,11 @@ def run(args: argparse.Namespace) -> int:
             and not stop.is_set()
         ):
             executor.spin_once(timeout_sec=0.05)
-        stats = replayer.play(executor, stop, loop=args.loop).summary()
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        stats.update(replayer.play(executor, stop, loop=args.loop).summary())
+        return 130 if stop.is_set() else 0
+
+    # Errors propagate: the CLI reports bad input (ValueError) in one line.
+    code = run_node("replay", lambda: rclpy.create_node("replay"), spin=play, restore_signals=True)
     if args.json:
         emit_json(stats)
     else:
@@ -108,4 +101,4 @@ def run(args: argparse.Namespace) -> int:
             f"replayed {stats['published']} messages ({stats['loops']} pass(es))"
             + (f"; schedule error median {med * 1e6:.0f} µs" if med is not None else "")
         )
-    return 130 if stop.is_set() else 0
+    return code

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ncs_nodekit.status_names import MOTOR, field_name
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
 from ncs_testbed.recording.reader import load
@@ -28,7 +29,7 @@ from ncs_testbed.spec import LoopSpec, RelaySpec
 __all__ = ["RunOutcome", "RunSettings", "run_at_delay", "split_delay_ns"]
 
 _STATE = "/motor/state"
-_AGE = "/dc_motor_sim/command_age_median_s"
+_AGE = field_name(MOTOR, "command_age_median_s")
 
 
 def split_delay_ns(delay_s: float) -> tuple[int, int]:

@@ -9,8 +9,8 @@ the motor sample it derives from, and the recorder logs each message when it rec
   when it reaches the motor side (both hops plus the controller's computation).
 
 The relays' own counters (``lost``, ``dropped_overflow``, ``dropped_stale``, ``received``,
-``released``) are taken from the last ``/diagnostics`` status of the nodes ``/feedback`` and
-``/feedforward``.
+``released``) are taken from the last ``/diagnostics`` status of the relays ``feedback: relay``
+and ``feedforward: relay`` (:mod:`ncs_nodekit.status_names`).
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from ncs_nodekit.status_names import TASKS, field_name, status_name
 from ncs_testbed.recording.reader import Recording, TopicData, load
 
 __all__ = [
@@ -103,16 +104,13 @@ def _relay(recording: Recording, name: str) -> dict[str, int | float | None] | N
     diag = recording.topics.get(_DIAGNOSTICS)
     if diag is None:
         return None
-    # The status name is the relay's fully qualified node name (/feedback, or /ns/feedback).
-    prefixes = sorted(
-        {k.rsplit("/", 1)[0] for k in diag.fields if k.rsplit("/", 1)[0].endswith(f"/{name}")}
-    )
-    if not prefixes:
+    # The status name is ``<node name>: relay``, the same in any namespace.
+    status = status_name(name, TASKS["delay_relay"])
+    if not any(k.startswith(f"{status}/") for k in diag.fields):
         return None
-    prefix = f"/{name}" if f"/{name}" in prefixes else prefixes[0]
-    out: dict[str, int | float | None] = {"status": prefix}
+    out: dict[str, int | float | None] = {"status": status}
     for key in RELAY_KEYS:
-        column = diag.fields.get(f"{prefix}/{key}")
+        column = diag.fields.get(field_name(status, key))
         value = None if column is None else _last_value(column)
         out[key] = int(value) if value is not None and value.is_integer() else value
     return out

@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ncs_nodekit.status_names import FEEDBACK, FEEDFORWARD, MOTOR, field_name
 from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.lockstep_run import LockstepRun
 from ncs_testbed.ros.summary import response_figures
@@ -83,22 +84,22 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
         "command_age_p99_s": age_p99,
         # Exactly 0 for constant delays: no middleware latency enters sim time.
         "latency_extra_s": None if age_median is None else age_median - configured,
-        "watchdog_expiries": last("/dc_motor_sim/watchdog_expiries"),
+        "watchdog_expiries": last(field_name(MOTOR, "watchdog_expiries")),
         "tripped": None,
         "nodes": {
             "feedback": {
                 "received": n["/motor/state"],
                 "released": n["/controller/measurement"],
-                "lost": last("/feedback/lost"),
-                "dropped_overflow": last("/feedback/dropped_overflow"),
-                "dropped_stale": last("/feedback/dropped_stale"),
+                "lost": last(field_name(FEEDBACK, "lost")),
+                "dropped_overflow": last(field_name(FEEDBACK, "dropped_overflow")),
+                "dropped_stale": last(field_name(FEEDBACK, "dropped_stale")),
             },
             "feedforward": {
                 "received": n["/controller/command"],
                 "released": n["/motor/command"],
-                "lost": last("/feedforward/lost"),
-                "dropped_overflow": last("/feedforward/dropped_overflow"),
-                "dropped_stale": last("/feedforward/dropped_stale"),
+                "lost": last(field_name(FEEDFORWARD, "lost")),
+                "dropped_overflow": last(field_name(FEEDFORWARD, "dropped_overflow")),
+                "dropped_stale": last(field_name(FEEDFORWARD, "dropped_stale")),
             },
         },
         "lockstep": {**run.report, "launcher_wall_time_s": run.wall_time_s},

@@ -21,6 +21,10 @@ from rclpy.signals import SignalHandlerOptions
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from ncs_nodekit.diagnostics import DIAGNOSTICS_TOPIC
+from ncs_nodekit.qos import LATCHED_QOS
+from ncs_nodekit.status_names import RECORDER
+
 __all__ = ["LoopMonitor", "Trace"]
 
 
@@ -41,10 +45,14 @@ def _stamp_ns(msg: JointState) -> int:
 
 
 def parse_value(text: str) -> object:
-    """A diagnostics value back to a Python number/bool/None where it looks like one."""
+    """A diagnostics value back to a Python number or bool where it looks like one.
+
+    Absent values are left out of a status (:mod:`ncs_nodekit.diagnostics`); an empty string
+    still reads as None.
+    """
     if text in ("True", "False"):
         return text == "True"
-    if text in ("None", ""):
+    if text == "":
         return None
     try:
         return int(text)
@@ -97,8 +105,12 @@ class LoopMonitor:
         for name, topic in (extra_traces or {}).items():
             self.traces[name] = Trace()
             self.node.create_subscription(JointState, topic, self._recorder(name, None), qos)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
-        self._setpoint_pub = self.node.create_publisher(Float64, "/controller/setpoint", 10)
+        self.node.create_subscription(DiagnosticArray, DIAGNOSTICS_TOPIC, self._on_diagnostics, 100)
+        # Transient-local, as the controller subscribes: a controller that starts later still
+        # gets the last set-point.
+        self._setpoint_pub = self.node.create_publisher(
+            Float64, "/controller/setpoint", LATCHED_QOS
+        )
 
     def step_setpoint(self, value: float, timeout_s: float = 10.0) -> int:
         """Publish a setpoint step once the controller subscribes; returns the wall time (ns).
@@ -129,6 +141,7 @@ class LoopMonitor:
                 if isinstance(status.level, bytes)
                 else int(status.level),
                 "message": status.message,
+                "hardware_id": status.hardware_id,
                 **{kv.key: parse_value(kv.value) for kv in status.values},
             }
             self.diagnostics_received_ns[status.name] = time.time_ns()
@@ -150,7 +163,7 @@ class LoopMonitor:
         return True
 
     def fresh_diagnostics(self, name: str, after_ns: int, timeout_s: float) -> dict[str, object]:
-        """The first diagnostics of node ``name`` received after ``after_ns`` (wall ns)."""
+        """The first status ``name`` (``<node>: <task>``) received after ``after_ns`` (wall ns)."""
         ok = self.spin_until(
             lambda: self.diagnostics_received_ns.get(name, 0) > after_ns, timeout_s
         )
@@ -165,7 +178,7 @@ class LoopMonitor:
         """
 
         def ready() -> bool:
-            d = self.diagnostics.get("/recorder", {})
+            d = self.diagnostics.get(RECORDER, {})
             pending = {t for t in str(d.get("pending") or "").split(",") if t}
             done = "messages" in d and pending <= {"/clock"}
             return done or (stop is not None and stop.is_set())

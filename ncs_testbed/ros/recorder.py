@@ -19,23 +19,19 @@ leaves it readable up to its last complete chunk (see :mod:`ncs_testbed.recordin
 from __future__ import annotations
 
 import json
-import signal
-import sys
-import threading
 import time
 from pathlib import Path
 
-import rclpy
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
-from ncs_testbed.recording.msgtypes import message_class
+from ncs_nodekit.diagnostics import ERROR, OK, Diagnostics, Report
+from ncs_nodekit.main import run_node, startup_failure
+from ncs_nodekit.msgtypes import MessageTypeError, message_class
+from ncs_nodekit.params import declare_table, declare_time_mode
+from ncs_nodekit.table import Param
 from ncs_testbed.recording.qos import offered_qos_profiles_yaml
 from ncs_testbed.recording.schema import (
     RecordingError,
@@ -83,6 +79,27 @@ def qos_fields(qos) -> dict[str, object]:
     }
 
 
+PARAMETERS = (
+    Param("output", "run.mcap", "MCAP file to write", read_only=True),
+    Param("topics", DEFAULT_TOPICS, "topics to record", read_only=True),
+    Param(
+        "metadata_file",
+        "",
+        "JSON object written as the ncs_testbed.run metadata record",
+        read_only=True,
+    ),
+    Param("chunk_size", 262144, "MCAP chunk size, bytes", read_only=True),
+    Param("statistics_period", 1.0, "diagnostics period, s", (0.01, 3600.0)),
+    Param(
+        "lockstep_topics",
+        LOCKSTEP_TOPICS,
+        "in lockstep: the topics written at their exact times",
+        read_only=True,
+    ),
+)
+"""The recorder's parameter table (it declares ``time_mode`` besides)."""
+
+
 class RecorderNode(Node):
     """Record topics raw into one MCAP file.
 
@@ -96,43 +113,8 @@ class RecorderNode(Node):
 
     def __init__(self, node_name: str = "recorder", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter(
-            "output", "run.mcap", d(description="MCAP file to write", read_only=True)
-        )
-        self.declare_parameter(
-            "topics", list(DEFAULT_TOPICS), d(description="topics to record", read_only=True)
-        )
-        self.declare_parameter(
-            "metadata_file",
-            "",
-            d(
-                description="JSON object written as the ncs_testbed.run metadata record",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "chunk_size", 262144, d(description="MCAP chunk size, bytes", read_only=True)
-        )
-        self.declare_parameter(
-            "statistics_period",
-            1.0,
-            d(
-                description="diagnostics period, s",
-                floating_point_range=[FloatingPointRange(from_value=0.01, to_value=3600.0)],
-            ),
-        )
-        self.declare_parameter(
-            "time_mode", "wall", d(description="wall or lockstep", read_only=True)
-        )
-        self.declare_parameter(
-            "lockstep_topics",
-            list(LOCKSTEP_TOPICS),
-            d(description="in lockstep: the topics written at their exact times", read_only=True),
-        )
-        mode = str(self.get_parameter("time_mode").value)
-        if mode not in ("wall", "lockstep"):
-            raise RecordingError(f"time_mode must be wall or lockstep, got {mode!r}")
+        declare_table(self, PARAMETERS)
+        lockstep = declare_time_mode(self, RecordingError)
         out = Path(str(self.get_parameter("output").value))
         out.parent.mkdir(parents=True, exist_ok=True)
         self._writer = BagWriter(out, chunk_size=int(self.get_parameter("chunk_size").value))
@@ -148,7 +130,8 @@ class RecorderNode(Node):
         self._received = 0
         self._party = None
         self._channels: dict[str, tuple[int, bool]] = {}
-        if mode == "lockstep":
+        self._write_error = ""
+        if lockstep:
             wanted = [
                 self.resolve_topic_name(t) for t in self.get_parameter("lockstep_topics").value
             ]
@@ -163,9 +146,12 @@ class RecorderNode(Node):
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # sim time stands still before the start
         self._discovery = self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "diagnostics", 10)
-        self.create_timer(
-            float(self.get_parameter("statistics_period").value), self._publish_statistics
+        self._diagnostics = Diagnostics(
+            self,
+            "recording",
+            self._report,
+            float(self.get_parameter("statistics_period").value),
+            hardware_id=str(out),
         )
         # Close the open chunk every second even when nothing arrives, so that at most about
         # one second of data is at risk if the process is killed.
@@ -193,7 +179,7 @@ class RecorderNode(Node):
                     ),
                     type_hash=type_hash(type_name),
                 )
-            except RecordingError as exc:
+            except (RecordingError, MessageTypeError) as exc:
                 self.get_logger().error(f"cannot record {topic} ({type_name}): {exc}")
                 self._pending.remove(topic)
                 continue
@@ -229,7 +215,11 @@ class RecorderNode(Node):
             stamp = header_stamp_ns(data) if stamped else None
             if stamp is None or stamp < 0:  # no header, or a pre-epoch stamp the format refuses
                 stamp = now
-            write(channel, data, now, stamp)
+            try:
+                write(channel, data, now, stamp)
+            except OSError as exc:
+                self._cannot_write(exc)
+                return
             self._received += 1
 
         return record
@@ -248,7 +238,11 @@ class RecorderNode(Node):
         stamp = header_stamp_ns(data) if stamped else None
         if stamp is None or stamp < 0:
             stamp = t_ns
-        self._writer.write(channel, data, t_ns, stamp)
+        try:
+            self._writer.write(channel, data, t_ns, stamp)
+        except OSError as exc:
+            self._cannot_write(exc)
+            return
         self._received += 1
 
     @property
@@ -256,23 +250,29 @@ class RecorderNode(Node):
         """Topics being recorded."""
         return sorted(self._subs)
 
-    def _publish_statistics(self) -> None:
-        status = DiagnosticStatus(level=DiagnosticStatus.OK, name=self.get_fully_qualified_name())
-        status.message = "recording"
+    def _report(self) -> Report:
+        """Counts and topics; ERROR once the file cannot be written."""
         values = {
             "messages": self._received,
             "topics": ",".join(self.subscribed),
             "pending": ",".join(self._pending),
             "bytes": self._writer.bytes_written,
         }
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        arr = DiagnosticArray()
-        arr.header.stamp = self.get_clock().now().to_msg()
-        arr.status = [status]
-        self._diag_pub.publish(arr)
+        if self._write_error:
+            return Report(ERROR, f"cannot write: {self._write_error}", values)
+        return Report(OK, "recording", values)
 
     def _flush(self) -> None:
-        self._writer.flush()
+        try:
+            self._writer.flush()
+        except OSError as exc:
+            self._cannot_write(exc)
+
+    def _cannot_write(self, exc: OSError) -> None:
+        """A full or vanished disk: log it once and report ERROR; the loop itself goes on."""
+        if not self._write_error:
+            self.get_logger().error(f"cannot write {self._writer.path}: {exc}")
+        self._write_error = str(exc)
 
     def finish(self) -> None:
         """Write the summary and the rosbag2 metadata; idempotent."""
@@ -281,23 +281,5 @@ class RecorderNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Entry point of ``ros2 run ncs_testbed recorder``; returns the exit code."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = None
-    try:
-        node = RecorderNode()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        while not stop.is_set():
-            executor.spin_once(timeout_sec=0.1)
-    except (RecordingError, OSError, json.JSONDecodeError) as exc:
-        print(f"recorder: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if node is not None:
-            node.finish()
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    failures = (startup_failure(RecordingError, OSError, json.JSONDecodeError),)
+    return run_node("recorder", RecorderNode, args, failures=failures, finish=RecorderNode.finish)

@@ -13,9 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import signal
 import statistics
-import sys
 import threading
 import time
 from collections.abc import Iterator, Sequence
@@ -25,13 +23,12 @@ from pathlib import Path
 import rclpy
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from ncs_testbed.recording.msgtypes import message_class
+from ncs_nodekit.main import run_node, startup_failure
+from ncs_nodekit.msgtypes import MessageTypeError, message_class
 from ncs_testbed.recording.schema import RecordingError
 
 __all__ = ["DEFAULT_EXCLUDED", "ReplayStats", "Replayer", "main"]
@@ -183,12 +180,8 @@ def _slack() -> None:
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run ncs_testbed replay --ros-args -p file:=run.mcap [-p rate:=1.0] ...``."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = rclpy.create_node("replay")
-    try:
+
+    def play(node: Node, executor, stop: threading.Event) -> None:
         file = node.declare_parameter("file", "").value
         rate = node.declare_parameter("rate", 1.0).value
         topics = node.declare_parameter("topics", [""]).value
@@ -198,14 +191,10 @@ def main(args: list[str] | None = None) -> int:
             raise RecordingError("parameter 'file' (the MCAP to replay) is required")
         replayer = Replayer(node, Path(file), rate=rate, topics=[t for t in topics if t],
                             clock=clock)  # fmt: skip
-        executor = EventsExecutor()
-        executor.add_node(node)
         stats = replayer.play(executor, stop, loop=do_loop)
         node.get_logger().info(f"replay finished: {stats.summary()}")
-    except RecordingError as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    failures = (startup_failure(RecordingError, MessageTypeError),)
+    return run_node(
+        "replay", lambda: rclpy.create_node("replay"), args, failures=failures, spin=play
+    )

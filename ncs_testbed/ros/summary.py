@@ -7,13 +7,11 @@ from typing import Any
 
 import numpy as np
 
+from ncs_nodekit.status_names import FEEDBACK, FEEDFORWARD, LOOP_STATUSES, MOTOR
 from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.spec import LoopSpec
 
 __all__ = ["response_figures", "status_line", "summarize"]
-
-_NODES = {"motor": "/dc_motor_sim", "controller": "/pi_controller",
-          "feedback": "/feedback", "feedforward": "/feedforward"}  # fmt: skip
 
 
 def response_figures(t: np.ndarray, y: np.ndarray, setpoint: float) -> dict[str, float]:
@@ -69,7 +67,7 @@ def summarize(
     keep = (stamps >= start_ns) & (stamps <= start_ns + int(duration_s * 1e9))
     t = (stamps[keep] - start_ns) * 1e-9
     y = values[keep]
-    diag = {key: monitor.diagnostics.get(name, {}) for key, name in _NODES.items()}
+    diag = {key: monitor.diagnostics.get(name, {}) for key, name in LOOP_STATUSES.items()}
     motor = diag["motor"]
     age = motor.get("command_age_median_s")
     configured = spec.mean_delay()
@@ -97,9 +95,9 @@ def status_line(monitor: LoopMonitor, spec: LoopSpec, elapsed_s: float) -> str:
     """One line: time, speed, setpoint, applied delays, command age, losses."""
     speed = monitor.traces["speed"].values
     w = speed[-1] if speed else math.nan
-    fb = monitor.diagnostics.get("/feedback", {})
-    ff = monitor.diagnostics.get("/feedforward", {})
-    age = monitor.diagnostics.get("/dc_motor_sim", {}).get("command_age_median_s")
+    fb = monitor.diagnostics.get(FEEDBACK, {})
+    ff = monitor.diagnostics.get(FEEDFORWARD, {})
+    age = monitor.diagnostics.get(MOTOR, {}).get("command_age_median_s")
     lost = sum(int(d.get("lost") or 0) for d in (fb, ff))
     drops = sum(int(d.get("dropped_overflow") or 0) + int(d.get("dropped_stale") or 0)
                 for d in (fb, ff))  # fmt: skip

@@ -16,9 +16,10 @@ import json
 import sys
 import time
 
+from ncs_nodekit.status_names import LOOP_STATUSES, MOTOR
 from ncs_testbed.ros.monitor import LoopMonitor
 
-NODES = ("/dc_motor_sim", "/pi_controller", "/feedback", "/feedforward")
+NODES = tuple(LOOP_STATUSES.values())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -33,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
 
         def motor_commands() -> int:
-            value = monitor.diagnostics.get("/dc_motor_sim", {}).get("commands", 0)
+            value = monitor.diagnostics.get(MOTOR, {}).get("commands", 0)
             return value if isinstance(value, int) else 0
 
         if not monitor.spin_until(lambda: motor_commands() > 0, args.timeout):

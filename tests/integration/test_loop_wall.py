@@ -10,6 +10,7 @@ import pytest
 
 from dc_motor_sim.model import AYASUN_2013
 from dc_motor_sim.simulator import MotorSimulator
+from ncs_nodekit.status_names import CONTROLLER, FEEDFORWARD, MOTOR
 from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.law import PILaw
 
@@ -51,7 +52,7 @@ def test_step_response_matches_model(loop_factory):
     wait_for_loop(mon, loop.group)
     mon.step_setpoint(10.0)
     mon.spin_for(3.0)
-    diag = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)
+    diag = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)
     median, p99 = diag["command_age_median_s"], diag["command_age_p99_s"]
     # The step starts at the sample from which the first non-zero command was computed.
     cmd = mon.traces["command"]
@@ -84,20 +85,20 @@ def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
     loop = loop_factory(spec, record=False)
     mon = loop.monitor
     assert mon.spin_until(
-        lambda: (mon.diagnostics.get("/dc_motor_sim", {}).get("commands") or 0) > 0, 30.0
+        lambda: (mon.diagnostics.get(MOTOR, {}).get("commands") or 0) > 0, 30.0
     ), "no command reached the motor"
     # The motor's age statistics cover the last 4096 commands (4.1 s at 1 kHz).
     mon.spin_for(4.5)
-    base = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)["command_age_median_s"]
+    base = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)["command_age_median_s"]
     result = set_parameters(mon, "/feedforward", {"delay": 0.02})
     assert result[0].successful, result[0].reason
     mon.spin_for(4.5)
-    after = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)["command_age_median_s"]
+    after = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)["command_age_median_s"]
     assert after - base == pytest.approx(0.020, abs=0.0005), (base, after)
     # Latency floor of this machine: four hops at 0.13-0.23 ms each (README, "Timing in wall
     # mode"); 3 ms bounds it with margin and fails if the relay double-counts.
     assert 0.0 < base < 0.003
-    relay = mon.fresh_diagnostics("/feedforward", time.time_ns(), 5.0)
+    relay = mon.fresh_diagnostics(FEEDFORWARD, time.time_ns(), 5.0)
     assert relay["delay_p50_s"] == pytest.approx(0.020, abs=1e-9)  # exact in the channel
 
 
@@ -137,7 +138,7 @@ def test_runtime_gain_change_within_one_sample(loop_factory):
     assert not refused[0].successful
     assert "range" in refused[0].reason
     before = len(cmd)
-    diag = mon.fresh_diagnostics("/pi_controller", time.time_ns(), 5.0)
+    diag = mon.fresh_diagnostics(CONTROLLER, time.time_ns(), 5.0)
     assert diag["kp"] == 0.6
     assert len(cmd) > before
     assert loop.group.failed() is None
@@ -150,14 +151,12 @@ def test_watchdog_zeroes_voltage_when_controller_is_killed(loop_factory):
     mon.spin_for(1.0)
     # The watchdog also fired while the controller was starting up (it runs from the motor's
     # start, so a controller that never appears is caught too): count from here.
-    before = mon.fresh_diagnostics("/dc_motor_sim", time.time_ns(), 5.0)["watchdog_expiries"]
+    before = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)["watchdog_expiries"]
     loop.group.kill("pi_controller")  # SIGKILL: no goodbye
     killed = time.time_ns()
-    ok = mon.spin_until(
-        lambda: mon.diagnostics.get("/dc_motor_sim", {}).get("watchdog_expired") is True, 5.0
-    )
+    ok = mon.spin_until(lambda: mon.diagnostics.get(MOTOR, {}).get("watchdog_expired") is True, 5.0)
     assert ok, "the motor's watchdog did not report"
-    d = mon.diagnostics["/dc_motor_sim"]
+    d = mon.diagnostics[MOTOR]
     assert d["voltage"] == 0.0
     assert d["watchdog_expiries"] == before + 1
     silence = (d["watchdog_at_ns"] - d["last_command_ns"]) * 1e-9
@@ -182,7 +181,7 @@ def test_nan_and_empty_measurements_are_dropped(loop_factory):
     # Stop the feedback relay's traffic so that only our messages reach the controller.
     assert set_parameters(mon, "/feedback", {"input_topic": "unused"})[0].successful
     mon.spin_for(0.3)  # let measurements already in flight arrive
-    base = mon.fresh_diagnostics("/pi_controller", time.time_ns(), 5.0)
+    base = mon.fresh_diagnostics(CONTROLLER, time.time_ns(), 5.0)
     pub = mon.node.create_publisher(JointState, "/controller/measurement", 10)
     commands: list[float] = []
     mon.node.create_subscription(
@@ -198,7 +197,7 @@ def test_nan_and_empty_measurements_are_dropped(loop_factory):
         msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now + (i + 1) * MS, 10**9)
         pub.publish(msg)
     mon.spin_for(1.5)
-    d = mon.fresh_diagnostics("/pi_controller", time.time_ns(), 5.0)
+    d = mon.fresh_diagnostics(CONTROLLER, time.time_ns(), 5.0)
     assert d["invalid_measurements"] - base["invalid_measurements"] == 2
     assert d["commands"] - base["commands"] == 3
     assert len(commands) == 3

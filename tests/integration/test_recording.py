@@ -18,6 +18,7 @@ from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ncs_nodekit.status_names import RECORDER
 from ncs_testbed.recording.reader import load
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ProcessGroup
@@ -276,11 +277,11 @@ def test_runtime_parameter_change_is_in_the_recording(loop_factory, tmp_path):
     mon = loop.monitor
 
     def recording_everything() -> bool:
-        d = mon.diagnostics.get("/recorder", {})
+        d = mon.diagnostics.get(RECORDER, {})
         pending = {t for t in str(d.get("pending") or "").split(",") if t}
         return "messages" in d and pending <= {"/clock"}
 
-    assert mon.spin_until(recording_everything, 30.0), mon.diagnostics.get("/recorder")
+    assert mon.spin_until(recording_everything, 30.0), mon.diagnostics.get(RECORDER)
     assert set_parameters(mon, "/feedforward", {"delay": 0.015})[0].successful
     mon.spin_for(1.0)
     loop.group.shutdown()  # SIGINT: the recorder finishes the file

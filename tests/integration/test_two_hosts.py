@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from ncs_nodekit.status_names import MOTOR
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.netns import namespace_pair, netns_unavailable_reason
 from ncs_testbed.ros.processes import ProcessGroup
@@ -122,7 +123,7 @@ def test_loop_regulates_across_two_namespaces(tmp_path: Path, netns_available: N
     assert len(result["command"]["values"]) > 0, "no /controller/command seen"
 
     # Commands computed in the controller's namespace reached the motor: they crossed back.
-    motor = result["diagnostics"]["/dc_motor_sim"]
+    motor = result["diagnostics"][MOTOR]
     assert motor["commands"] > 0
     age = motor["command_age_median_s"]
     assert isinstance(age, float), age

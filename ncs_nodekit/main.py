@@ -1,0 +1,147 @@
+"""One runner for a node process: signals, spinning, exit codes and shutdown.
+
+``run_node`` does for every node executable what a Jazzy ``main()`` does, with three choices
+made once for all of them:
+
+- SIGINT and SIGTERM only set a stop flag (``signal_handler_options=NO``): rclpy's own handler
+  would invalidate the context while a callback may still be publishing, and the node would
+  exit with an error instead of 0;
+- the node is spun by an :class:`rclpy.experimental.EventsExecutor` in a ``spin_once`` loop
+  (several times the message rate of the default executor; its ``spin()`` never returns on
+  shutdown), or by a spin function of the node's own;
+- an expected failure is one clear line ``<name>: <label>: <reason>`` on stderr and its exit
+  code, never a traceback: 2 for a bad start-up parameter (:func:`startup_failure`), 1 for a
+  lockstep failure (:data:`LOCKSTEP_FAILURE`).
+
+Exit codes: 0 when stopped by a signal or finished, the spin function's return value where it
+gives one (the time owner's 130 when stopped before the run ended), and a failure's code.
+"""
+
+from __future__ import annotations
+
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import TypeVar
+
+import rclpy
+from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
+from rclpy.executors import Executor
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+
+from ncs_lockstep.streams import LockstepError
+
+__all__ = [
+    "LOCKSTEP_FAILURE",
+    "Failure",
+    "SpinFunction",
+    "run_node",
+    "spin_until_stopped",
+    "startup_failure",
+]
+
+N = TypeVar("N", bound=Node)
+SpinFunction = Callable[[N, Executor, threading.Event], "int | None"]
+"""``spin(node, executor, stop)``: spin until ``stop`` is set; may return the exit code."""
+
+
+@dataclass(frozen=True)
+class Failure:
+    """Exceptions that end a node with one line on stderr and an exit code.
+
+    Parameters
+    ----------
+    errors : tuple of exception types
+        What is caught.
+    code : int
+        The exit code.
+    label : str
+        The word after the node's name: ``<name>: <label>: <reason>``.
+    """
+
+    errors: tuple[type[BaseException], ...]
+    code: int
+    label: str = "error"
+
+
+def startup_failure(*errors: type[BaseException]) -> Failure:
+    """A bad start-up parameter: ``<name>: error: <reason>`` and exit code 2.
+
+    ``errors`` are the node's own validation errors; rclpy's range and type checks of the
+    declared parameters are always included.
+    """
+    return Failure((*errors, InvalidParameterValueException, InvalidParameterTypeException), 2)
+
+
+LOCKSTEP_FAILURE = Failure((LockstepError,), 1, "lockstep error")
+"""A lockstep protocol failure while running: ``<name>: lockstep error: <reason>``, code 1."""
+
+
+def spin_until_stopped(
+    node: Node, executor: Executor, stop: threading.Event, timeout_s: float = 0.1
+) -> None:
+    """Spin ``executor`` in ``spin_once`` steps of at most ``timeout_s`` s until ``stop``."""
+    while not stop.is_set():
+        executor.spin_once(timeout_sec=timeout_s)
+
+
+def run_node(
+    name: str,
+    factory: Callable[[], N],
+    args: list[str] | None = None,
+    *,
+    failures: Sequence[Failure] = (),
+    spin: SpinFunction | None = None,
+    finish: Callable[[N], None] | None = None,
+    restore_signals: bool = False,
+) -> int:
+    """Run one node until a signal (or its spin function) ends it; returns the exit code.
+
+    Parameters
+    ----------
+    name : str
+        The executable's name, the first word of every error line.
+    factory : callable
+        Builds the node (after ``rclpy.init``).
+    args : list of str, optional
+        Command-line arguments for ``rclpy.init`` (``--ros-args ...``).
+    failures : sequence of Failure
+        Expected failures, first match wins; anything else propagates with its traceback.
+    spin : callable, optional
+        ``spin(node, executor, stop)``; default :func:`spin_until_stopped`. Its return value,
+        if not None, is the exit code.
+    finish : callable, optional
+        Called with the node before it is destroyed, also after a failure (the recorder
+        finishes its file here).
+    restore_signals : bool
+        Put the previous SIGINT/SIGTERM handlers back at the end (when the process goes on,
+        as the CLI does).
+    """
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = threading.Event()
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    caught = tuple(e for f in failures for e in f.errors)
+    node = None
+    try:
+        node = factory()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        code = (spin or spin_until_stopped)(node, executor, stop)
+        return 0 if code is None else int(code)
+    except caught as exc:
+        failure = next(f for f in failures if isinstance(exc, f.errors))
+        print(f"{name}: {failure.label}: {exc}", file=sys.stderr)
+        return failure.code
+    finally:
+        if node is not None:
+            if finish is not None:
+                finish(node)
+            node.destroy_node()
+        rclpy.try_shutdown()
+        if restore_signals:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
