@@ -119,6 +119,13 @@ class LoopMonitor:
         """
         if not self.spin_until(lambda: self._setpoint_pub.get_subscription_count() > 0, timeout_s):
             raise TimeoutError("pi_controller did not subscribe to /controller/setpoint")
+        return self.publish_setpoint(value)
+
+    def publish_setpoint(self, value: float) -> int:
+        """Publish a set-point now, subscribed or not; returns the wall time (ns).
+
+        The topic is transient-local: a controller that subscribes later still receives it.
+        """
         t = time.time_ns()
         self._setpoint_pub.publish(Float64(data=float(value)))
         return t
