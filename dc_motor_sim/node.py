@@ -53,14 +53,14 @@ _AGE_WINDOW = 4096
 
 
 class DCMotorNode(Node):
-    """Simulated DC motor node.
+    """Simulated DC motor node; its ROS parameters are :data:`dc_motor_sim.parameters.PARAMETERS`.
 
     Parameters
     ----------
     node_name : str
-        ROS node name.
+        ROS node name, also the first part of its diagnostic status name.
     **kwargs
-        Passed to :class:`rclpy.node.Node`.
+        Passed to :class:`rclpy.node.Node` (``context``, ``parameter_overrides`` in tests).
     """
 
     def __init__(self, node_name: str = "dc_motor_sim", **kwargs) -> None:
@@ -101,8 +101,8 @@ class DCMotorNode(Node):
         self._period_ns = self._rate_period_ns()
         self._next_sample_ns = 0
         self._last_sample_ns: int | None = None
+        self._state_topic = self.resolve_topic_name("motor/state")
         if self._lockstep:
-            self._state_topic = self.resolve_topic_name("motor/state")
             self._lockstep_party = LockstepParticipant(
                 self,
                 inputs=["motor/command"],

@@ -83,7 +83,10 @@ class DelayRelayNode(Node):
     Parameters
     ----------
     node_name : str
-        ROS node name.
+        ROS node name (``feedback``, ``feedforward`` in the loop).
+    release_timer : bool
+        Release due messages from a 1 ms timer, for any executor; :func:`main` turns it off
+        and releases from :func:`spin_releasing` instead.
     **kwargs
         Passed to :class:`rclpy.node.Node`.
     """

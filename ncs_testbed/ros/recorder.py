@@ -101,14 +101,14 @@ PARAMETERS = (
 
 
 class RecorderNode(Node):
-    """Record topics raw into one MCAP file.
+    """Record topics raw into one MCAP file (the ROS parameters: :data:`PARAMETERS`).
 
     Parameters
     ----------
     node_name : str
-        ROS node name.
+        ROS node name. Its own topics (diagnostics, rosout) are recorded too, if listed.
     **kwargs
-        Passed to :class:`rclpy.node.Node`.
+        Handed on to :class:`rclpy.node.Node`.
     """
 
     def __init__(self, node_name: str = "recorder", **kwargs) -> None:
