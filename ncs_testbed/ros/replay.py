@@ -29,12 +29,14 @@ from rosgraph_msgs.msg import Clock
 
 from ncs_nodekit.main import run_node, startup_failure
 from ncs_nodekit.msgtypes import MessageTypeError, message_class
+from ncs_nodekit.qos import LATCHED_QOS
 from ncs_testbed.recording.schema import RecordingError
 
 __all__ = ["DEFAULT_EXCLUDED", "ReplayStats", "Replayer", "main"]
 
 # Topics that belong to the recording session itself rather than to the loop.
 DEFAULT_EXCLUDED = ("/rosout", "/parameter_events", "/clock")
+_LATCHED_TOPICS = ("/controller/setpoint",)
 _LEAD_NS = 60_000  # wake this early and spin the rest (the kernel oversleeps ~50 µs here)
 
 
@@ -125,9 +127,9 @@ class Replayer:
             if (self.topics is None and topic not in DEFAULT_EXCLUDED) or (
                 self.topics is not None and topic in self.topics
             ):
-                self._pubs[topic] = node.create_publisher(
-                    message_class(type_name), topic, QoSProfile(depth=1000)
-                )
+                # The set-point is latched: its subscribers match only a transient-local publisher.
+                qos = LATCHED_QOS if topic in _LATCHED_TOPICS else QoSProfile(depth=1000)
+                self._pubs[topic] = node.create_publisher(message_class(type_name), topic, qos)
 
     def _selected(self) -> Iterator[tuple[str, str, int, bytes]]:
         for record in _records(self.path, self.topics):
