@@ -5,7 +5,8 @@ codes); :mod:`~ncs_nodekit.table` (pure) describes parameters as a table;
 :mod:`~ncs_nodekit.params` declares a table and the ``time_mode`` parameter;
 :mod:`~ncs_nodekit.status_names` (pure) names diagnostic statuses;
 :mod:`~ncs_nodekit.diagnostics` publishes them; :mod:`~ncs_nodekit.timers` replaces a timer;
-:mod:`~ncs_nodekit.msgtypes` finds a message class by its ``pkg/msg/Type`` name.
+:mod:`~ncs_nodekit.msgtypes` finds a message class by its ``pkg/msg/Type`` name;
+:mod:`~ncs_nodekit.qos` holds the QoS both ends of a latched topic use.
 
 This file imports nothing, so that the pure modules can be imported without rclpy.
 """
