@@ -23,6 +23,7 @@ from mcap.reader import make_reader
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ncs_nodekit.qos import LATCHED_QOS
 from ncs_testbed.recording.reader import messages
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.environment import claim_domain, ros_environment
@@ -129,7 +130,12 @@ def check_controller(path: Path, workdir: Path, *, rate: float = 1.0) -> Control
                     lambda m: live.__setitem__(_stamp(m), float(m.effort[0])),
                     QoSProfile(depth=1000),
                 )
-                replayer = Replayer(node, path, rate=rate, topics=list(_TOPICS))
+                # The controller subscribes to its set-point transient-local; a recording may have
+                # offered it volatile, which that subscription would not match.
+                replayer = Replayer(
+                    node, path, rate=rate, topics=list(_TOPICS),
+                    qos_overrides={"/controller/setpoint": LATCHED_QOS},
+                )  # fmt: skip
                 end = time.monotonic() + 30.0
                 while any(p.get_subscription_count() == 0 for p in replayer.publishers.values()):
                     if time.monotonic() > end or group.failed() is not None:

@@ -14,25 +14,22 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
-import signal
 import statistics
-import sys
 import threading
 import time
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import rclpy
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 
-from ncs_testbed.recording.msgtypes import message_class
+from ncs_nodekit.main import run_node, startup_failure
+from ncs_nodekit.msgtypes import MessageTypeError, message_class
 from ncs_testbed.recording.qos import parse_offered_qos_profiles
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.playback_qos import offer_for
@@ -131,6 +128,9 @@ class Replayer:
         Topics to replay (default: all but :data:`DEFAULT_EXCLUDED`).
     clock : bool
         Also publish /clock from the log times.
+    qos_overrides : mapping, optional
+        QoS per topic that replaces the recorded offer (as ``ros2 bag play
+        --qos-profile-overrides-path`` does), for a reader that needs another profile.
 
     Each topic is published with the QoS its recording offered (the channel metadata
     ``offered_qos_profiles``), by rosbag2's rule: see :mod:`ncs_testbed.ros.playback_qos`.
@@ -147,6 +147,7 @@ class Replayer:
         rate: float = 1.0,
         topics: Sequence[str] | None = None,
         clock: bool = False,
+        qos_overrides: Mapping[str, QoSProfile] | None = None,
     ) -> None:
         if not (rate > 0 and rate < float("inf")):
             raise RecordingError(f"rate must be a positive number, got {rate}")
@@ -156,12 +157,15 @@ class Replayer:
         self._clock_pub = node.create_publisher(Clock, "/clock", 10) if clock else None
         self.stats = ReplayStats()
         self.qos: dict[str, QoSProfile] = {}
+        self._overrides = dict(qos_overrides or {})
         # Create every publisher first, so that subscribers can match before the first message.
         for topic, channel in _channels(self.path).items():
             if (self.topics is None and topic not in DEFAULT_EXCLUDED) or (
                 self.topics is not None and topic in self.topics
             ):
                 qos, source = offer_for(parse_offered_qos_profiles(channel.offered_qos_profiles))
+                if topic in self._overrides:
+                    qos, source = self._overrides[topic], "override"
                 if source == "mixed":
                     node.get_logger().warning(
                         f"{topic}: the recorded publishers offered different QoS; replaying "
@@ -223,12 +227,8 @@ def _slack() -> None:
 
 def main(args: list[str] | None = None) -> int:
     """``ros2 run ncs_testbed replay --ros-args -p file:=run.mcap [-p rate:=1.0] ...``."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
-    node = rclpy.create_node("replay")
-    try:
+
+    def play(node: Node, executor, stop: threading.Event) -> None:
         file = node.declare_parameter("file", "").value
         rate = node.declare_parameter("rate", 1.0).value
         topics = node.declare_parameter("topics", [""]).value
@@ -238,14 +238,10 @@ def main(args: list[str] | None = None) -> int:
             raise RecordingError("parameter 'file' (the MCAP to replay) is required")
         replayer = Replayer(node, Path(file), rate=rate, topics=[t for t in topics if t],
                             clock=clock)  # fmt: skip
-        executor = EventsExecutor()
-        executor.add_node(node)
         stats = replayer.play(executor, stop, loop=do_loop)
         node.get_logger().info(f"replay finished: {stats.summary()}")
-    except RecordingError as exc:
-        print(f"replay: error: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+
+    failures = (startup_failure(RecordingError, MessageTypeError),)
+    return run_node(
+        "replay", lambda: rclpy.create_node("replay"), args, failures=failures, spin=play
+    )
