@@ -12,11 +12,11 @@ from pathlib import Path
 
 import pytest
 
-from dc_motor_sim.node import TIME_MODES
 from dc_motor_sim.presets import MOTOR_PRESETS
 from delay_relay.channel import ORDER_POLICIES
 from delay_relay.loss import LOSS_KINDS
 from delay_relay.models import DELAY_KINDS
+from ncs_nodekit.table import TIME_MODES
 from pi_controller.law import INTEGRATORS
 
 LAUNCH = Path(__file__).resolve().parents[1] / "launch" / "testbed.launch.py"

@@ -15,7 +15,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-FIRST_PARTY = {"ncs_testbed", "dc_motor_sim", "pi_controller", "delay_relay", "ncs_lockstep"}
+# The package's own Python packages: every folder at the root with an __init__.py.
+FIRST_PARTY = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests", "benchmarks"}
 # Import name → rosdep key (or the comment-declared name where rosdistro has none).
 ROSDEP = {
     "rclpy": "rclpy",

@@ -26,7 +26,7 @@ from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ncs_testbed.recording.reader import load
+from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros.lockstep_run import run_lockstep
 from ncs_testbed.ros.session import dds_environ
 from ncs_testbed.spec import LoopSpec, RelaySpec
