@@ -1,4 +1,4 @@
-"""Benchmark of the relay channel (issue 3): cost of one offer plus its release, per message.
+"""Benchmark of the relay channel: cost of one offer plus its release, per message.
 
 The loop is that of a relay on a 1 kHz sensor stream: every simulated millisecond one message is
 offered and everything due is released, so the queue holds about delay/h messages (47 at

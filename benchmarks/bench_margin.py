@@ -1,4 +1,4 @@
-"""Benchmark of the delay-margin engine (issue 2): prints median wall times on this machine.
+"""Benchmark of the delay-margin engine: prints median wall times on the machine it runs on.
 
 Targets: the 150-entry Table < 50 ms, one margin < 0.3 ms, one spectral cross-check < 20 ms.
 Run: ``.venv/bin/python benchmarks/bench_margin.py``.

@@ -5,7 +5,7 @@
 alone). Target: ≤ 60 s for one onset; the main job, figures included, ≤ 2 min.
 
 ``grid``: ``ncs-testbed sweep --grid paper`` (150 points, 2 workers by default), timed. Target:
-≤ 45 min on this 2-core machine. It takes that long: run it on its own (``--grid``).
+≤ 45 min on 2 cores. It takes that long: run it on its own (``--grid``).
 
 Both print the wall times, the runs used and the largest |τ_obs − τ*_h| / τ*_h.
 

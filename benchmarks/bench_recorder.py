@@ -1,4 +1,4 @@
-"""Recorder benchmarks (issue 4): sustained throughput without loss, and memory over time.
+"""Recorder benchmarks: sustained throughput without loss, and memory over time.
 
 1. Throughput: a real ``recorder`` process records one topic while this process publishes
    JointState at a fixed rate for a few seconds; every message carries its number, and the

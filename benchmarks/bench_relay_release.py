@@ -1,4 +1,4 @@
-"""Release precision of the delay_relay node in wall mode (issue 3 targets at 1 kHz).
+"""Release precision of the delay_relay node in wall mode, at 1 kHz.
 
 Target: release error (actual publish time − scheduled time) median ≤ 50 µs, p99 ≤ 0.5 ms.
 A real relay process is started in an isolated domain; this process publishes JointState at

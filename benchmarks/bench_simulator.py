@@ -1,4 +1,4 @@
-"""Benchmark of the event-driven motor simulator: prints median costs on this machine.
+"""Benchmark of the event-driven motor simulator: prints median costs on the machine it runs on.
 
 Targets: one ``advance()`` over an arbitrary, uncached interval < 20 µs; over a cached
 one < 5 µs.  For scale it also times ``zoh_discretize`` (scipy ``expm`` of the augmented

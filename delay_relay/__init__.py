@@ -1,4 +1,4 @@
-"""delay_relay: the delay and loss channel (pure core and, from issue 3, its rclpy node).
+"""delay_relay: the delay and loss channel (a pure core, and its rclpy node in ``node.py``).
 
 The pure core re-exported here has no ROS import: delay models (:mod:`delay_relay.models`),
 loss models (:mod:`delay_relay.loss`) and the channel that queues, loses and releases messages

@@ -359,8 +359,8 @@ class DelayRelayNode(Node):
 class _WakeLead:
     """How early to ask for a wake-up: the running median of the observed oversleep.
 
-    The kernel wakes a sleeping thread some tens of µs after the requested time on this machine
-    (measured: median ≈ 50 µs with the timer slack at 1 ns). Asking that much earlier and
+    The kernel wakes a sleeping thread some tens of µs after the requested time (measured on
+    a 2-core Linux host: median ≈ 50 µs with the timer slack at 1 ns). Asking that much earlier and
     spinning the few remaining µs puts the median release error near zero at a small CPU cost,
     where a plain sleep would be late by the whole oversleep every time.
     """

@@ -50,7 +50,6 @@ import threading
 import time
 from pathlib import Path
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
@@ -69,9 +68,12 @@ from ncs_lockstep.protocol import (
     decode,
 )
 from ncs_nodekit.main import Failure, run_node
+from ncs_nodekit.params import declare_table
+from ncs_nodekit.table import Param
 
 __all__ = [
     "DEFAULT_PARTICIPANTS",
+    "PARAMETERS",
     "LockstepAbortError",
     "LockstepClockNode",
     "main",
@@ -101,8 +103,21 @@ class LockstepAbortError(RuntimeError):
     """The run cannot go on; the message names the node(s) responsible."""
 
 
-def _range(lo: float, hi: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=lo, to_value=hi, step=0.0)]
+PARAMETERS = (
+    Param(
+        "participants",
+        tuple(DEFAULT_PARTICIPANTS),
+        "names of the nodes in lockstep (relative ones are in this node's namespace)",
+        read_only=True,
+    ),
+    Param("duration", 10.0, "simulated length of the run, s", (0.0, 1e6)),
+    Param("window", 1.0, "how far the grant runs ahead, s", (1e-6, 60.0)),
+    Param("timeout", 10.0, "abort after this long without progress, wall s", (0.1, 3600.0)),
+    Param("start_timeout", 60.0, "abort if not started after this long, wall s", (0.1, 3600.0)),
+    Param("clock_period", 0.01, "least time between two /clock messages, wall s", (0.0, 10.0)),
+    Param("report_file", "", "JSON report written at the end"),
+)
+"""The time owner's parameter table (:mod:`ncs_nodekit.table`)."""
 
 
 class LockstepClockNode(Node):
@@ -118,45 +133,7 @@ class LockstepClockNode(Node):
 
     def __init__(self, node_name: str = "lockstep_clock", **kwargs) -> None:
         super().__init__(node_name, **kwargs)
-        d = ParameterDescriptor
-        self.declare_parameter(
-            "participants",
-            list(DEFAULT_PARTICIPANTS),
-            d(
-                description="names of the nodes in lockstep (relative ones are in this node's "
-                "namespace)",
-                read_only=True,
-            ),
-        )
-        self.declare_parameter(
-            "duration",
-            10.0,
-            d(description="simulated length of the run, s", floating_point_range=_range(0, 1e6)),
-        )
-        self.declare_parameter(
-            "window",
-            1.0,
-            d(description="how far the grant runs ahead, s", floating_point_range=_range(1e-6, 60)),
-        )
-        self.declare_parameter(
-            "timeout",
-            10.0,
-            d(description="abort after this long without progress, wall s",
-              floating_point_range=_range(0.1, 3600)),
-        )  # fmt: skip
-        self.declare_parameter(
-            "start_timeout",
-            60.0,
-            d(description="abort if not started after this long, wall s",
-              floating_point_range=_range(0.1, 3600)),
-        )  # fmt: skip
-        self.declare_parameter(
-            "clock_period",
-            0.01,
-            d(description="least time between two /clock messages, wall s",
-              floating_point_range=_range(0.0, 10.0)),
-        )  # fmt: skip
-        self.declare_parameter("report_file", "", d(description="JSON report written at the end"))
+        declare_table(self, PARAMETERS)
         g = self.get_parameter
         ns = self.get_namespace()
         self._roster = [resolve_node_name(str(n), ns) for n in g("participants").value]

@@ -1,10 +1,10 @@
 """A node's side of lockstep: exact simulated times for every message, and no barrier per event.
 
-Design (measured before choosing, see ``shared/DESIGN.md``)
------------------------------------------------------------
+Design (measured before choosing)
+---------------------------------
 A *next-event barrier* (the time owner advances ``/clock`` to the next event and waits for every
 node's acknowledgement) costs one round trip through all nodes per distinct event time: about
-200 µs with four participants on this machine (DESIGN.md's measurement), and the loop has two to
+200 µs with four participants on a 2-core host, and the loop has two to
 three event times per 1 kHz sample, so it runs at about real time, short of the 3× goal. A
 *lookahead window* with one barrier per window needs the messages to carry their due time, and
 a window-wide barrier deadlocks when the delay is split over both relays (the chain motor →
@@ -20,11 +20,11 @@ minimum delay after its inputs (promise S + d_min), and the controller answers a
 (promise S). So the promises climb the loop by the loop's total lookahead on every lap, for
 example 47 samples per lap at τ = 47 ms and 1 kHz, with four small progress messages per lap
 and no central barrier at all; with zero delay they still climb by one sample per lap.
-Measured here (``benchmarks/bench_lockstep.py``, 1 kHz, τ = 47 ms, recording on): 3.4–3.8 times
-faster than real time. Two variants were measured and dropped: one progress topic shared by all
-nodes (every node then decodes every other's messages: 2.7–3.1× against 3.6–3.8× with one
-announcement topic per output), and announcing every 12 or 24 messages within a lap (slower,
-and far more variable).
+``benchmarks/bench_lockstep.py`` measures it (1 kHz, τ = 47 ms, recording on). Announcements go
+on one topic per output, not on one progress topic shared by all nodes, because every node would
+then decode every other's messages (measured: 2.7–3.1× real time against 3.6–3.8×); and once per
+lap, because announcing every 12 or 24 messages within a lap measured slower and far more
+variable.
 
 The time owner (:mod:`ncs_lockstep.owner`) publishes a **grant** G on ``_lockstep/grant``: no
 node processes an event at or after G. It moves G forward as the smallest promise of all nodes

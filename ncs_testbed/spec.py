@@ -152,6 +152,10 @@ class LoopSpec:
     lockstep_timeout: float = 10.0
     # ROS namespace of every node of the run ("" = the root); topics and node names resolve in it.
     namespace: str = ""
+    # Lockstep only: node names (relative to the namespace) of tools outside the loop that join
+    # the protocol as readers (ncs_lockstep.participant), so that the time owner waits for
+    # them at the start and counts their progress (a plotter, a test's observer).
+    lockstep_observers: tuple[str, ...] = ()
 
     def validate(self) -> None:
         """Refuse anything the nodes would refuse, with a reason (raises SpecError)."""
@@ -202,6 +206,9 @@ class LoopSpec:
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise SpecError(f"{name} must be a positive number of s, got {value!r}")
         validate_namespace(self.namespace)
+        for name in self.lockstep_observers:
+            if not (isinstance(name, str) and re.fullmatch(r"/?[A-Za-z][A-Za-z0-9_]*", name)):
+                raise SpecError(f"lockstep observer must be a plain node name, got {name!r}")
         if self.params_file is not None and not Path(self.params_file).is_file():
             raise SpecError(f"params file not found: {self.params_file}")
 
@@ -290,7 +297,8 @@ class LoopSpec:
             loop = [(name, exe, [*args, "-r", f"__ns:={self.ns}"]) for name, exe, args in loop]
         if not self.lockstep:
             return loop
-        names = ",".join(f"'{self.ns}/{name}'" for name, _, _ in loop)
+        members = [name for name, _, _ in loop] + [o.strip("/") for o in self.lockstep_observers]
+        names = ",".join(f"'{self.ns}/{name}'" for name in members)
         owner = [
             "-p", f"participants:=[{names}]",
             "-p", f"duration:={p(float(self.duration))}",
@@ -306,7 +314,7 @@ class LoopSpec:
     def realtime_prefix(self) -> list[str]:
         """``chrt -f N``, so that each node and all its threads run under SCHED_FIFO.
 
-        On this 2-core machine that takes the median command age at τ_F = 20 ms from about
+        Measured on a 2-core host, that takes the median command age at τ_F = 20 ms from about
         21.6 ms to about 21.0 ms and its p99 from about 25 ms to about 22 ms, and halves the
         relays' p99 release error, because the kernel wakes the nodes' threads (executor and
         DDS receive threads) ahead of everything else. It needs root (or CAP_SYS_NICE).

@@ -1,4 +1,4 @@
-"""pi_controller: the PI speed controller (pure core and, from issue 3, its rclpy node).
+"""pi_controller: the PI speed controller (a pure core, and its rclpy node in ``node.py``).
 
 Re-exports the discrete PI law (:mod:`pi_controller.law`): its difference equations, state-space
 and pulse-transfer forms, output limits with clamping anti-windup, and input validation. Nothing

@@ -57,7 +57,7 @@ def test_ayasun_p2_coefficient() -> None:
 
 def test_ayasun_p1_coefficient() -> None:
     # p1 = (Ra·B + K·Ka)/(J·La) = (2.20891e-4 + 2.16090e-4)/7.242e-6 = 60.33982
-    # (doc 000 eq. 7).  The paper prints 60.404; seeds/README confirms that the
+    # (doc 000 eq. 7).  The paper prints 60.404; the source documents' notes confirm that the
     # listed constants give 60.340.  Tolerance: half a unit of the 3rd decimal.
     _, den = AYASUN_2013.transfer_function()
     assert den[2] == pytest.approx(60.340, abs=5e-4)

@@ -28,7 +28,7 @@ def test_predictions_of_the_reference_loop():
     # Document 000 §4.1: τ* = 0.04713 s, ω_c = 18.944 rad/s (physical constants: 0.047123).
     assert p["tau_star"] == pytest.approx(0.047123, abs=1e-6)
     assert p["omega_c"] == pytest.approx(18.944, abs=1e-3)
-    # ncs_testbed.margins.sampled at h = 1 ms, backward form: 0.046556 s (README, issue 5 note).
+    # ncs_testbed.margins.sampled at h = 1 ms, backward form: 0.046556 s (docs/theory.md).
     assert p["tau_star_sampled"] == pytest.approx(0.046556, abs=1e-6)
 
 

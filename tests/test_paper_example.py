@@ -62,7 +62,7 @@ def test_step4_root_tendency(printed):
 
 
 def test_crosschecked_by_spectral_method(printed):
-    # Issue 2: at τ* the rightmost pair is within 1e-8 of ±jω_c, and its real part changes
+    # At τ* the rightmost pair is within 1e-8 of ±jω_c, and its real part changes
     # sign between τ*(1 ∓ 1e-4).
     check = crosscheck(printed.equation, printed.tau_star, printed.omega_c)
     assert check.distance <= 1e-8

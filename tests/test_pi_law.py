@@ -457,7 +457,7 @@ def test_is_valid_sample():
 
 
 def test_core_imports_neither_rclpy_nor_numpy():
-    # A pure core (DESIGN.md), and a cheap one to import in the node process.
+    # A pure core, and a cheap one to import in the node process.
     code = "import sys, pi_controller; print('rclpy' in sys.modules, 'numpy' in sys.modules)"
     done = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60

@@ -1,6 +1,6 @@
 """An isolated DDS environment per run: its own domain, localhost discovery, its own log folder.
 
-Distinct ``ROS_DOMAIN_ID`` values do not cross-talk (measured, see ``shared/DESIGN.md``), so
+Distinct ``ROS_DOMAIN_ID`` values do not cross-talk (measured), so
 each run takes a domain that no other run of this package on the machine holds. The claim is
 an exclusive ``flock`` on a file per domain, released automatically when the holder exits,
 even by SIGKILL, so a crashed run never leaks its domain.

@@ -115,6 +115,8 @@ def run_lockstep(
                         error = _describe(owner)
                     break
                 failed = group.failed()
+                if failed is owner:
+                    continue  # it ended between the two checks: the check above decides
                 if failed is not None:
                     error = _describe(failed)
                 elif stop is not None and stop.is_set():

@@ -16,7 +16,7 @@ from ncs_testbed.ros.monitor import LoopMonitor
 # scheduler's treatment of the other processes on the machine.
 REALTIME = 10 if os.geteuid() == 0 and shutil.which("chrt") else 0
 
-# Discovery and process start-up on this 2-core machine take 1–3 s; 30 s is a generous bound
+# Discovery and process start-up on a 2-core machine take 1–3 s; 30 s is a generous bound
 # that still turns a hang into a failure.
 STARTUP_TIMEOUT_S = 30.0
 

@@ -1,12 +1,14 @@
 """Lockstep's ``/clock`` as a ROS user reads it: the simulated time, never ahead of the loop.
 
-A plain rclpy node outside the protocol (like the monitor) subscribes to ``/clock`` and to the
-loop topics during a real lockstep run. Every loop message it receives must have been *sent* at
-a simulated time no earlier than the latest ``/clock`` it had received before it: ``/clock``
-is published only once every participant has received everything before it
-(:mod:`ncs_lockstep.owner`). The send times come from the recording (the exact send time of
-every lockstep message): ``motor/state`` is sent at its header stamp; a relayed message's
-stamp is its origin, so its send time is the recorded log time of the message with that stamp.
+An observer node joins a real lockstep run as a protocol reader of the four loop topics (a
+``lockstep_observers`` entry, as a plotting tool would), subscribes to ``/clock``, and logs
+both in arrival order. Every loop message it receives must have been *sent* at a simulated time
+no earlier than the latest ``/clock`` it had received before it: the owner publishes C only once
+every participant, the observer included, has received every message sent before C
+(:mod:`ncs_lockstep.owner`), so the order holds by construction, whatever the load. The send
+times come from the recording (the exact send time of every lockstep message): ``motor/state``
+is sent at its header stamp; a relayed message's stamp is its origin, so its send time is the
+recorded log time of the message with that stamp.
 """
 
 from __future__ import annotations
@@ -21,11 +23,11 @@ import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros.lockstep_run import run_lockstep
 from ncs_testbed.ros.session import dds_environ
@@ -41,32 +43,41 @@ def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-class Outsider:
-    """A plain rclpy node in its own context: logs /clock and loop messages in arrival order."""
+class Observer:
+    """A protocol reader in its own context: logs /clock and loop messages in arrival order."""
+
+    NAME = "observer"
 
     def __init__(self, env: dict[str, str]) -> None:
         self.events: list[tuple[str, int]] = []  # ("/clock", t) or (topic, header stamp), ns
         self.context = Context()
         with dds_environ(env):
             rclpy.init(context=self.context, signal_handler_options=SignalHandlerOptions.NO)
-            self.node = Node("outsider", context=self.context, enable_rosout=False)
-        qos = QoSProfile(
-            history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE
+            self.node = Node(self.NAME, context=self.context, enable_rosout=False)
+        self.party = LockstepParticipant(
+            self.node,
+            inputs=list(LOOP),
+            outputs=[],
+            deliver=lambda _topic, _msg, _t: None,
+            advance=lambda safe_ns, _grant_ns: safe_ns,  # it only reads
         )
         self.node.create_subscription(
-            Clock, "/clock", lambda m: self.events.append(("/clock", _ns(m.clock))), qos
+            Clock, "/clock", lambda m: self.events.append(("/clock", _ns(m.clock))), LOCKSTEP_QOS
         )
         for topic in LOOP:
             self.node.create_subscription(
-                JointState, topic, lambda m, t=topic: self.events.append((t, _ns(m.header.stamp))),
-                qos,
-            )  # fmt: skip
+                JointState, topic, lambda m, t=topic: self._on_loop(t, m), LOCKSTEP_QOS
+            )
         # EventsExecutor: callbacks run in arrival order (the property is about that order).
         self.executor = EventsExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _on_loop(self, topic: str, msg: JointState) -> None:
+        self.events.append((topic, _ns(msg.header.stamp)))
+        self.party.receive(self.party.input_topics[LOOP.index(topic)], msg)
 
     def _spin(self) -> None:
         while not self.stop.is_set():
@@ -85,12 +96,6 @@ def _child_env(pid: int) -> dict[str, str]:
     return dict(item.decode().split("=", 1) for item in raw if b"=" in item)
 
 
-@pytest.mark.xfail(
-    reason="seen once under a load average of 17: a /controller/command copy reached the "
-    "outsider about 107 ms (one reliable-repair round) after a later /clock; the owner waits "
-    "for the participants' receipt, not for an outside reader's",
-    strict=False,
-)
 def test_no_loop_message_was_sent_before_the_latest_clock(tmp_path):
     spec = LoopSpec(
         time_mode="lockstep",
@@ -100,21 +105,22 @@ def test_no_loop_message_was_sent_before_the_latest_clock(tmp_path):
         feedback=RelaySpec(delay=0.0101),
         feedforward=RelaySpec(delay=0.0203),
         record=str(tmp_path / "run.mcap"),
+        lockstep_observers=(Observer.NAME,),
     )
-    outsiders: list[Outsider] = []
-    # The outsider joins the run's domain once its processes exist (before the owner's start,
+    observers: list[Observer] = []
+    # The observer joins the run's domain once its processes exist (the owner waits for it,
     # which waits for the loop's own discovery).
     run = None
     try:
         run = run_lockstep(
             spec,
             tmp_path,
-            on_started=lambda g: outsiders.append(Outsider(_child_env(g.children[0].popen.pid))),
+            on_started=lambda g: observers.append(Observer(_child_env(g.children[0].popen.pid))),
         )
     finally:
-        for o in outsiders:
+        for o in observers:
             o.close()
-    (outsider,) = outsiders
+    (observer,) = observers
     rec = load(run.mcap, LOOP)
     send = {
         topic: {int(s): int(t) for s, t in zip(d.stamp_ns, d.log_time_ns, strict=True)}
@@ -125,7 +131,7 @@ def test_no_loop_message_was_sent_before_the_latest_clock(tmp_path):
     latest = 0
     checked = dict.fromkeys(LOOP, 0)
     clocks = []
-    for topic, value in outsider.events:
+    for topic, value in observer.events:
         if topic == "/clock":
             assert value >= latest, "/clock went backwards"
             latest = value
@@ -134,11 +140,11 @@ def test_no_loop_message_was_sent_before_the_latest_clock(tmp_path):
         sent = send[topic][value] if topic != "/motor/state" else value
         assert sent >= latest, f"{topic} sent at {sent} ns received after /clock {latest} ns"
         checked[topic] += 1
-    # The property was checked over the run: the outsider saw most loop messages (it joins
-    # while the loop discovers itself, so it may miss none or a few of the first), and /clock
-    # moved through the whole run, ending at the duration.
+    # The property was checked over the whole run: the owner starts only once every reader is
+    # matched, so the observer saw every loop message, and /clock moved through the whole run,
+    # ending at the duration.
     for topic in LOOP:
-        assert checked[topic] >= 0.9 * len(rec.topics[topic]), (topic, checked[topic])
+        assert checked[topic] == len(rec.topics[topic]), (topic, checked[topic])
     assert clocks[0] == 0
     assert clocks[-1] == 3_000_000_000
     # Throttled (at most 100 /s of the owner's wall time, plus start and end) but advancing.

@@ -66,7 +66,7 @@ def test_step_response_matches_model(loop_factory):
     predicted = np.interp(t[keep], model_t, model[: len(model_t)])
     # Tolerance: the spread that the measured latency itself allows (model at the median
     # versus at the p99 command age), plus 1 % of the setpoint for the timer jitter of the
-    # 1 kHz sampling (gaps of a few ms under load, see DESIGN.md).
+    # 1 kHz sampling (gaps of a few ms under load).
     spread = np.max(np.abs(model_response(p99, 2.5, 10.0) - model))
     tolerance = spread + 0.1
     error = np.max(np.abs(y[keep] - predicted))
@@ -77,7 +77,7 @@ def test_step_response_matches_model(loop_factory):
 
 def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
     # τ_F = 0, then 20 ms set at runtime through the standard SetParameters service. The motor
-    # measures the command age; the relay must add 20 ms to it, ± 0.5 ms (issue 3). The
+    # measures the command age; the relay must add 20 ms to it, ± 0.5 ms. The
     # absolute age also carries the middleware's latency of four DDS hops, which is measured
     # here at τ_F = 0 and reported rather than hidden. The monitor records no 1 kHz topic, so
     # that it adds no load to what it measures.
@@ -95,8 +95,8 @@ def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
     mon.spin_for(4.5)
     after = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)["command_age_median_s"]
     assert after - base == pytest.approx(0.020, abs=0.0005), (base, after)
-    # Latency floor of this machine: four hops at 0.13-0.23 ms each (README, "Timing in wall
-    # mode"); 3 ms bounds it with margin and fails if the relay double-counts.
+    # Latency floor measured on a 2-core host: four hops at 0.13-0.23 ms each (docs/nodes.md,
+    # "Timing in wall mode"); 3 ms bounds it with margin and fails if the relay double-counts.
     assert 0.0 < base < 0.003
     relay = mon.fresh_diagnostics(FEEDFORWARD, time.time_ns(), 5.0)
     assert relay["delay_p50_s"] == pytest.approx(0.020, abs=1e-9)  # exact in the channel
@@ -161,7 +161,7 @@ def test_watchdog_zeroes_voltage_when_controller_is_killed(loop_factory):
     assert d["watchdog_expiries"] == before + 1
     silence = (d["watchdog_at_ns"] - d["last_command_ns"]) * 1e-9
     # Expiry is detected at the first 1 kHz sample after 0.2 s of silence; 5 ms allows for the
-    # timer gaps of a loaded 2-core machine (DESIGN.md: rare gaps over 1.5 ms).
+    # timer gaps of a loaded 2-core machine (rare gaps over 1.5 ms measured).
     assert 0.2 < silence <= 0.2 + 0.005
     assert (d["watchdog_at_ns"] - killed) * 1e-9 < 0.2 + 0.05
     # The motor itself keeps running, and the speed decays with the voltage off.

@@ -1,4 +1,4 @@
-"""Recording, replay and inspection of real runs (issue 4): real processes, real MCAP files."""
+"""Recording, replay and inspection of real runs: real processes, real MCAP files."""
 
 from __future__ import annotations
 
@@ -111,7 +111,7 @@ def test_load_and_inspect(recorded_run, tmp_path):
     info = json.loads(done.stdout)
     topics = info["topics"]
     # The 1 kHz topic (not the 2 Hz diagnostics): the motor's Python timer skips ticks when the
-    # 2-core machine is loaded (DESIGN.md), so only an upper bound is tight.
+    # 2-core machine is loaded, so only an upper bound is tight.
     assert 700 < topics["/motor/state"]["rate_hz"] < 1010
     # Controller → motor: the command age; it includes the configured τ_F = 20 ms.
     age = info["hops"]["controller_to_motor"]["median_s"]
