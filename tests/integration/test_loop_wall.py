@@ -19,27 +19,32 @@ from .helpers import REALTIME, set_parameters, wait_for_loop
 pytestmark = pytest.mark.integration
 
 MS = 1_000_000  # ns
+# The step-response test samples at 250 Hz: six node processes at 1 kHz saturate a slow 2-core
+# host (its motor timer then fires at a few hundred Hz, which is a property of the host, not of
+# the loop), and the comparison with the exact model holds at any rate.
+STEP_RATE_HZ = 250.0
+STEP_H_NS = round(1e9 / STEP_RATE_HZ)
 
 
 def model_response(latency_s: float, duration_s: float, setpoint: float) -> np.ndarray:
-    """Speed at the 1 kHz samples of the loop simulated with the cores.
+    """Speed at the samples (every ``STEP_H_NS``) of the loop simulated with the cores.
 
     Commands are applied ``latency_s`` after the sample they were computed from, and the motor
     is integrated exactly between events, as the node does.
     """
     sim = MotorSimulator(AYASUN_2013)
     law = PILaw(0.3, 1.0)
-    h_ns = MS
+    h_ns = STEP_H_NS
     lat_ns = round(latency_s * 1e9)
     pending: list[tuple[int, float]] = []
     out = []
-    for k in range(round(duration_s * 1000) + 1):
+    for k in range(round(duration_s * 1e9 / h_ns) + 1):
         t = k * h_ns
         while pending and pending[0][0] <= t:
             sim.set_voltage(*pending.pop(0))
         y = sim.sample(t).velocity
         out.append(y)
-        pending.append((t + lat_ns, law.update(setpoint - y, 0.0 if k == 0 else 1e-3)))
+        pending.append((t + lat_ns, law.update(setpoint - y, 0.0 if k == 0 else h_ns * 1e-9)))
     return np.asarray(out)
 
 
@@ -47,7 +52,7 @@ def test_step_response_matches_model(loop_factory):
     # Zero configured delay: the loop's only delay is the middleware's, measured from the
     # stamps at the motor (median command age). The recorded speed is compared with the same
     # loop simulated exactly with that latency.
-    loop = loop_factory(LoopSpec(setpoint=10.0, realtime_priority=REALTIME))
+    loop = loop_factory(LoopSpec(setpoint=10.0, rate_hz=STEP_RATE_HZ, realtime_priority=REALTIME))
     mon = loop.monitor
     wait_for_loop(mon, loop.group)
     mon.step_setpoint(10.0)
@@ -61,18 +66,19 @@ def test_step_response_matches_model(loop_factory):
     t = (np.asarray(speed.stamps_ns) - first) * 1e-9
     y = np.asarray(speed.values)
     keep = (t >= 0) & (t <= 2.5)
-    model_t = np.arange(0, 2.501, 1e-3)
+    model_t = np.arange(0, 2.5 + 1e-9, STEP_H_NS * 1e-9)
     model = model_response(median, 2.5, 10.0)
     predicted = np.interp(t[keep], model_t, model[: len(model_t)])
     # Tolerance: the spread that the measured latency itself allows (model at the median
     # versus at the p99 command age), plus 1 % of the setpoint for the timer jitter of the
-    # 1 kHz sampling (gaps of a few ms under load).
+    # sampling (gaps of a few ms under load).
     spread = np.max(np.abs(model_response(p99, 2.5, 10.0) - model))
     tolerance = spread + 0.1
     error = np.max(np.abs(y[keep] - predicted))
-    assert keep.sum() > 2000, "too few samples were recorded"
+    # 2.5 s at 250 Hz is 626 samples; the timer may skip a few under load.
+    assert keep.sum() > 500, "too few samples were recorded"
     assert error <= tolerance, (error, tolerance, median, p99)
-    assert abs(y[keep][-200:].mean() - 10.0) < 0.05  # integral action: no steady-state error
+    assert abs(y[keep][-50:].mean() - 10.0) < 0.05  # integral action: no steady-state error
 
 
 def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):

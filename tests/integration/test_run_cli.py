@@ -34,14 +34,15 @@ def test_run_prints_summary(tmp_path):
     out = tmp_path / "run"
     done = subprocess.run(
         [EXE, "run", "--kp", "0.3", "--ki", "1.0", "--feedforward-delay", "0.02",
-         "--duration", "3", "--json", "--out", str(out)],
+         "--rate-hz", "250", "--duration", "3", "--json", "--out", str(out)],
         capture_output=True, text=True, timeout=120, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     s = json.loads(done.stdout)
-    # 3 s at 1 kHz. The motor's Python timer skips ticks on a loaded 2-core machine (down to
-    # about 850 Hz seen in a full test run), so 2000 is the bound.
-    assert s["samples"] > 2000
+    # 3 s at 250 Hz: 750 samples. 250 Hz rather than the default 1 kHz, because six node
+    # processes at 1 kHz saturate a slow 2-core host; the motor's Python timer still skips a few
+    # ticks under load, so 600 is the bound.
+    assert s["samples"] > 600
     assert s["response"]["final"] == pytest.approx(10.0, abs=0.1)
     assert s["delay_configured_s"] == 0.02
     assert s["command_age_median_s"] > 0.02  # the middleware adds, never subtracts
