@@ -81,9 +81,10 @@ class PIControllerNode(Node):
         self._stale = 0
         self._last_command = math.nan
 
-        # History of 100 samples (0.1 s at 1 kHz): a reliable reader that falls behind briefly
-        # (the recorder, under load) is caught up from it instead of losing samples.
-        qos_out, qos_in = (LOCKSTEP_QOS, LOCKSTEP_QOS) if self._lockstep else (100, 10)
+        # History of 100 samples (0.1 s at 1 kHz) both ways: a reliable reader that falls behind
+        # briefly (the recorder, or this node on a loaded host) is caught up from it instead of
+        # losing samples, and every lost measurement would change one integral increment.
+        qos_out, qos_in = (LOCKSTEP_QOS, LOCKSTEP_QOS) if self._lockstep else (100, 100)
         self._pub = self.create_publisher(JointState, "controller/command", qos_out)
         self.create_subscription(JointState, "controller/measurement", self._on_measurement, qos_in)
         self._lockstep_party = None

@@ -45,15 +45,16 @@ from ncs_testbed.recording.writer import BagWriter
 
 __all__ = ["DEFAULT_TOPICS", "LOCKSTEP_TOPICS", "RecorderNode", "main", "qos_fields"]
 
-# Relative names resolve in the recorder's namespace, as the loop's own names do; /clock and the
-# rcl topics (/parameter_events, /rosout) are absolute for every node.
+# Relative names resolve in the recorder's namespace, as the loop's own names do; /diagnostics
+# (where every node reports, as diagnostic_updater does), /clock and the rcl topics
+# (/parameter_events, /rosout) are absolute for every node.
 DEFAULT_TOPICS = (
     "motor/state",
     "motor/command",
     "controller/measurement",
     "controller/command",
     "controller/setpoint",
-    "diagnostics",
+    "/diagnostics",
     "/clock",
     "/parameter_events",
     "/rosout",

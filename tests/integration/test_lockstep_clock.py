@@ -166,6 +166,9 @@ def test_lockstep_under_a_namespace_end_to_end(tmp_path):
         assert len(rec.topics[f"/testns{topic}"]) == 1001, topic
         assert topic not in rec.topics
     assert "/clock" in rec.topics
+    # Every node reports on the absolute /diagnostics, whatever its namespace.
+    assert "/diagnostics" in rec.topics
+    assert "/testns/diagnostics" not in rec.topics
     assert not any(t.startswith("/testns/_lockstep") or "/_lockstep" in t for t in rec.topics)
 
 
