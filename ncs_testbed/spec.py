@@ -24,6 +24,7 @@ from dc_motor_sim.presets import get_motor
 from delay_relay.loss import LossModel
 from delay_relay.models import ChannelConfigError, DelayModel
 from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
+from ncs_testbed.params_file import ParamsFileError, check_params_file
 from pi_controller.law import INTEGRATORS
 
 __all__ = ["LoopSpec", "RelaySpec", "SpecError", "validate_namespace"]
@@ -209,8 +210,11 @@ class LoopSpec:
         for name in self.lockstep_observers:
             if not (isinstance(name, str) and re.fullmatch(r"/?[A-Za-z][A-Za-z0-9_]*", name)):
                 raise SpecError(f"lockstep observer must be a plain node name, got {name!r}")
-        if self.params_file is not None and not Path(self.params_file).is_file():
-            raise SpecError(f"params file not found: {self.params_file}")
+        if self.params_file is not None:
+            try:
+                check_params_file(self.params_file)
+            except ParamsFileError as exc:
+                raise SpecError(str(exc)) from None
 
     def _common(self) -> list[str]:
         # Last on the command line, so that the file's values win over the launcher's options.

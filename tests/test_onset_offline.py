@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -126,7 +127,12 @@ def test_onset_report_files_and_json(tmp_path):
     ],
 )
 def test_bad_options_are_refused_before_any_run(argv, message, capsys, tmp_path):
-    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    # Refused by the option's own type (argparse exits with 2) or by the command (returns 2).
+    try:
+        code = main([*argv, "--out", str(tmp_path / "o")])
+    except SystemExit as exc:
+        code = exc.code
+    assert code == 2
     assert message in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
@@ -161,3 +167,22 @@ def test_sweep_skips_points_already_done_and_keeps_going_after_a_failure(tmp_pat
     assert table[0].split(",") == list(COLUMNS)
     assert len(table) == 4
     assert "σ did not change sign" in table[3]
+
+
+def test_every_run_has_its_own_folder_even_at_the_same_delay(tmp_path, monkeypatch):
+    # With --rtol 0 the search may ask for one delay twice; the runs must not share a folder
+    # (they did, and the second overwrote the first's recording while it was read).
+    import ncs_testbed.experiments.onset as onset
+
+    folders: list[Path] = []
+    tau_h = 0.046556
+
+    def fake(settings, delay, folder):
+        folders.append(folder)
+        return _synthetic_run(delay, sigma=80.0 * (delay - tau_h))
+
+    monkeypatch.setattr(onset, "run_at_delay", fake)
+    settings = RunSettings(duration=4.0, fit_start=1.0)
+    onset.find_onset(settings, tmp_path, workers=2, rtol=0.0, max_runs=6, extras=False)
+    assert len(folders) >= 3
+    assert len(set(folders)) == len(folders), folders

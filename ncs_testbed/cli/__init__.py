@@ -17,6 +17,7 @@ from ncs_testbed.cli import (
     sweep_cmd,
     table,
 )
+from ncs_testbed.cli.values import OneLineParser
 
 __all__ = ["main"]
 
@@ -34,12 +35,14 @@ _SUBCOMMANDS = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The top-level parser with one subparser per subcommand module."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="ncs-testbed",
         description="Networked-control testbed: delay margins, and the delayed DC-motor loop.",
     )
     parser.add_argument("--version", action="version", version=f"ncs-testbed {__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    sub = parser.add_subparsers(
+        dest="command", required=True, metavar="COMMAND", parser_class=OneLineParser
+    )
     for module in _SUBCOMMANDS:
         module.register(sub)
     return parser
@@ -53,6 +56,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.run(args) or 0)
     except ValueError as exc:  # MarginError, SpecError and the cores' config errors
         # Bad input is reported in one line, never as a traceback.
+        print(f"ncs-testbed {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:  # an output folder that cannot be made, a file that cannot be read
         print(f"ncs-testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
     except BrokenPipeError:

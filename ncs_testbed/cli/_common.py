@@ -4,27 +4,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from typing import Any
 
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
+from ncs_testbed.cli.values import finite
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.characteristic import loop_equation, paper_equation
 from ncs_testbed.margins.quasipoly import QuasiPolynomial
 
 __all__ = ["add_deprecated_alias", "add_loop_options", "emit_json", "equation_from_args"]
-
-
-def _finite(text: str) -> float:
-    """Argparse type: a finite float (NaN and infinities refused)."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
-    return value
 
 
 def add_deprecated_alias(
@@ -53,11 +42,11 @@ def add_deprecated_alias(
 
 def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = True) -> None:
     """--kp/--ki/--kd, --motor (with --alpha/--voltage for lab presets), --coefficients."""
-    parser.add_argument("--kp", type=_finite, default=0.3, help="proportional gain (default 0.3)")
+    parser.add_argument("--kp", type=finite, default=0.3, help="proportional gain (default 0.3)")
     parser.add_argument(
-        "--ki", type=_finite, default=1.0, help="integral gain, 1/s (default 1.0; 0 = P control)"
+        "--ki", type=finite, default=1.0, help="integral gain, 1/s (default 1.0; 0 = P control)"
     )
-    parser.add_argument("--kd", type=_finite, default=0.0, help="derivative gain, s (default 0)")
+    parser.add_argument("--kd", type=finite, default=0.0, help="derivative gain, s (default 0)")
     parser.add_argument(
         "--motor",
         default="ayasun",
@@ -66,10 +55,10 @@ def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = Tr
         help="motor preset: ayasun (document 000) or lab-1 ... lab-12 (document 003)",
     )
     parser.add_argument(
-        "--alpha", type=_finite, default=2.5, help="lab motors: L_A coefficient of eq. 3.22"
+        "--alpha", type=finite, default=2.5, help="lab motors: L_A coefficient of eq. 3.22"
     )
     parser.add_argument(
-        "--voltage", type=_finite, default=220.0, help="lab motors: rated armature voltage, V"
+        "--voltage", type=finite, default=220.0, help="lab motors: rated armature voltage, V"
     )
     if coefficients:
         parser.add_argument(

@@ -10,6 +10,7 @@ import numpy as np
 
 from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_loop_options, emit_json, equation_from_args
+from ncs_testbed.cli.values import bounded
 from ncs_testbed.margins.direct_method import DelayMarginResult, delay_margin
 from ncs_testbed.margins.frequency import frequency_margins
 from ncs_testbed.margins.quasipoly import MarginError
@@ -28,10 +29,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Delay margin of P(s) + Q(s)e^{-sτ} for the motor under PI(D) control.",
     )
     add_loop_options(p)
-    p.add_argument("--tau-max", type=float, default=None, help="end of the interval scan, s")
+    # Bounded: the scan lists every crossing up to τ_max, so its work grows with it.
+    p.add_argument(
+        "--tau-max",
+        type=bounded(0.0, 1000.0, low_open=True),
+        default=None,
+        help="end of the interval scan, s, in (0, 1000]",
+    )
     p.add_argument(
         "--sample-period",
-        type=float,
+        type=bounded(0.0, 1.0, low_open=True),
         default=None,
         metavar="H",
         help="also compute the sampled-data margin τ*_h of the loop as the testbed runs it, "

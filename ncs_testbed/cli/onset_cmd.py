@@ -11,6 +11,7 @@ from datetime import datetime
 from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli.values import bounded, positive, positive_count
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
 from ncs_testbed.ros.lockstep_run import LockstepRunError
@@ -28,27 +29,35 @@ def register(sub: argparse._SubParsersAction) -> None:
         "at several delays, fit the dominant mode of the recorded speed, and solve σ(τ) = 0 "
         "by bracketing and secant steps.",
     )
-    p.add_argument("--kp", type=float, default=0.3, help="proportional gain (0.3)")
-    p.add_argument("--ki", type=float, default=1.0, help="integral gain (1.0)")
+    p.add_argument("--kp", type=bounded(0.0, 1000.0), default=0.3, help="proportional gain (0.3)")
+    p.add_argument("--ki", type=bounded(0.0, 1000.0), default=1.0, help="integral gain (1.0)")
     p.add_argument("--motor", default="ayasun", help="motor preset (ayasun)")
     p.add_argument("--time-mode", choices=("lockstep", "wall"), default="lockstep")
-    p.add_argument("--sample-period", type=float, default=1e-3, help="h, s (0.001)")
+    p.add_argument(
+        "--sample-period", type=bounded(1 / 20000, 1.0), default=1e-3, help="h, s (0.001)"
+    )
     p.add_argument("--integrator", choices=INTEGRATORS, default="backward")
     p.add_argument("--out", default=None, help="output folder (default results/onset-<time>)")
     p.add_argument(
-        "--workers", type=int, default=None, help="runs side by side (default: CPU count)"
+        "--workers",
+        type=positive_count,
+        default=None,
+        help="runs side by side (default: CPU count)",
     )
     p.add_argument(
-        "--duration", type=float, default=None, help="length of each run, s (default: ~10 periods)"
+        "--duration",
+        type=positive,
+        default=None,
+        help="length of each run, s (default: ~10 periods)",
     )
     p.add_argument(
         "--rtol",
-        type=float,
+        type=bounded(0.0, 0.1),
         default=None,
         help="relative tolerance (1e-5 in lockstep; 2e-3 in wall mode, about the spread that "
         "timer jitter gives σ)",
     )
-    p.add_argument("--max-runs", type=int, default=10, help="budget of search runs (10)")
+    p.add_argument("--max-runs", type=positive_count, default=10, help="budget of search runs (10)")
     p.add_argument(
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
     )

@@ -12,6 +12,7 @@ import rclpy
 
 from ncs_nodekit.main import run_node
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
+from ncs_testbed.cli.values import count, nonnegative, positive
 from ncs_testbed.recording.schema import RecordingError
 from ncs_testbed.ros.controller_check import check_controller
 from ncs_testbed.ros.replay import Replayer
@@ -27,23 +28,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Replay a recording into the current ROS domain, or check a controller.",
     )
     p.add_argument("file", type=Path, help="MCAP file")
-    p.add_argument("--rate", type=float, default=1.0, help="speed factor (1.0)")
+    p.add_argument("--rate", type=positive, default=1.0, help="speed factor (1.0)")
     p.add_argument("--topics", nargs="+", default=None, help="topics to replay (default: all)")
     p.add_argument("--loop", action="store_true", help="start again at the end, until Ctrl-C")
     p.add_argument("--clock", action="store_true", help="publish /clock from the log times")
     p.add_argument(
         "--start-delay",
-        type=float,
+        type=nonnegative,
         default=1.0,
         metavar="S",
         help="s to wait before playing, so that subscribers can match (1.0; ros2 bag play's "
         "--delay)",
     )
     # Its old name read like the loop delays of `run --feedback-delay`; it never delays messages.
-    add_deprecated_alias(p, "--delay", "--start-delay S", dest="start_delay", value_type=float)
+    add_deprecated_alias(
+        p, "--delay", "--start-delay S", dest="start_delay", value_type=nonnegative
+    )
     p.add_argument(
         "--wait-for-subscribers",
-        type=int,
+        type=count,
         default=0,
         metavar="N",
         help="before playing, also wait (up to 30 s) until every replayed topic has at least N "

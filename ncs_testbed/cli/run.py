@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
+from ncs_testbed.cli.values import count, finite, nonnegative, positive
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.ros.launcher import running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
@@ -59,11 +60,15 @@ def parse_model(text: str, table: dict[str, dict[str, str]], kind_field: str) ->
     if kind not in table:
         raise SpecError(f"unknown model {kind!r}: choose from {', '.join(table)}")
     fields: dict[str, Any] = {kind_field: kind}
+    seen: set[str] = set()
     for item in filter(None, rest.split(",")):
         key, eq, value = item.partition("=")
         if not eq or key not in table[kind]:
             keys = ", ".join(table[kind]) or "none"
             raise SpecError(f"{kind}: unknown parameter {key!r} (parameters: {keys})")
+        if key in seen:
+            raise SpecError(f"{kind}: {key} is given twice")
+        seen.add(key)
         target = table[kind][key]
         if target == "trace_file":
             fields[target] = value
@@ -83,16 +88,16 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Start dc_motor_sim, pi_controller and two delay_relay processes.",
     )
     g = p.add_argument_group("controller and motor")
-    g.add_argument("--kp", type=float, default=0.3, help="proportional gain (default 0.3)")
-    g.add_argument("--ki", type=float, default=1.0, help="integral gain, V/rad (1.0)")
+    g.add_argument("--kp", type=finite, default=0.3, help="proportional gain (default 0.3)")
+    g.add_argument("--ki", type=finite, default=1.0, help="integral gain, V/rad (1.0)")
     g.add_argument("--integrator", default="backward", help="forward, backward or tustin")
-    g.add_argument("--setpoint", type=float, default=10.0, help="speed step, rad/s (10)")
+    g.add_argument("--setpoint", type=finite, default=10.0, help="speed step, rad/s (10)")
     g.add_argument("--motor", default="ayasun", help="ayasun or lab-1 ... lab-12")
-    g.add_argument("--rate-hz", type=float, default=1000.0, help="motor sampling rate (1000)")
-    g.add_argument("--command-timeout", type=float, default=0.5, help="watchdog, s (0.5)")
-    g.add_argument("--omega-trip", type=float, default=1000.0, help="trip speed, rad/s (1000)")
-    g.add_argument("--v-max", type=float, default=0.0, help="voltage limit, V (0 = none)")
-    g.add_argument("--noise-std", type=float, default=0.0, help="speed noise, rad/s (0)")
+    g.add_argument("--rate-hz", type=finite, default=1000.0, help="motor sampling rate (1000)")
+    g.add_argument("--command-timeout", type=finite, default=0.5, help="watchdog, s (0.5)")
+    g.add_argument("--omega-trip", type=finite, default=1000.0, help="trip speed, rad/s (1000)")
+    g.add_argument("--v-max", type=finite, default=0.0, help="voltage limit, V (0 = none)")
+    g.add_argument("--noise-std", type=finite, default=0.0, help="speed noise, rad/s (0)")
     g = p.add_argument_group("network (one relay on each path)")
     for path, tau in (("feedback", "τ_B"), ("feedforward", "τ_F")):
         g.add_argument(
@@ -104,8 +109,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         )
         # The old name of a constant delay: it read too much like --<path>-delay.
         add_deprecated_alias(
-            g, f"--delay-{path}", f"--{path}-delay S", dest=f"{path}_delay_old", value_type=float,
-            metavar="S",
+            g, f"--delay-{path}", f"--{path}-delay S", dest=f"{path}_delay_old",
+            value_type=nonnegative, metavar="S",
         )  # fmt: skip
         g.add_argument(
             f"--{path}-loss",
@@ -114,10 +119,10 @@ def register(sub: argparse._SubParsersAction) -> None:
             help="none | bernoulli:p=P | gilbert_elliott:p_gb=P,p_bg=P,loss_good=P,loss_bad=P",
         )
         g.add_argument(f"--{path}-order", default="fifo", help="fifo, reorder or drop_stale")
-    g.add_argument("--seed", type=int, default=0, help="seed of every random draw (0)")
+    g.add_argument("--seed", type=count, default=0, help="seed of every random draw (0)")
     g.add_argument(
         "--realtime-priority",
-        type=int,
+        type=count,
         default=None,
         help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
     )
@@ -131,11 +136,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     g.add_argument(
         "--lockstep-timeout",
-        type=float,
+        type=positive,
         default=10.0,
         help="lockstep: abort after this many wall s without progress (10)",
     )
-    g.add_argument("--duration", type=float, default=5.0, help="run time, s (5; sim s in lockstep)")
+    g.add_argument(
+        "--duration", type=positive, default=5.0, help="run time, s (5; sim s in lockstep)"
+    )
     g.add_argument(
         "--namespace",
         default="",
@@ -146,7 +153,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
     g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
     g.add_argument("--record", default=None, metavar="PATH", help="record the run to MCAP")
-    g.add_argument("--startup-timeout", type=float, default=30.0, help="s to wait for the loop")
+    g.add_argument("--startup-timeout", type=positive, default=30.0, help="s to wait for the loop")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.add_argument("--no-status", action="store_true", help="no live status line")
     p.set_defaults(run=run)

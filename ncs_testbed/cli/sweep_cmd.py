@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli.values import bounded, positive_count
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
 from ncs_testbed.experiments.sweep import load_grid, run_sweep
@@ -31,15 +32,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         "parallel on separate ROS_DOMAIN_IDs. Points already in --out are skipped (resume).",
     )
     p.add_argument("--grid", default="paper", help="'paper' (5 × 30) or a CSV with kp,ki")
-    p.add_argument("--workers", type=int, default=None, help="points side by side (CPU count)")
+    p.add_argument(
+        "--workers", type=positive_count, default=None, help="points side by side (CPU count)"
+    )
     p.add_argument("--out", default="results/sweep", help="output folder (results/sweep)")
     p.add_argument("--motor", default="ayasun", help="motor preset (ayasun)")
-    p.add_argument("--sample-period", type=float, default=1e-3, help="h, s (0.001)")
+    p.add_argument(
+        "--sample-period", type=bounded(1 / 20000, 1.0), default=1e-3, help="h, s (0.001)"
+    )
     p.add_argument("--integrator", choices=INTEGRATORS, default="backward")
-    p.add_argument("--rtol", type=float, default=1e-4, help="relative tolerance per point (1e-4)")
+    p.add_argument(
+        "--rtol", type=bounded(0.0, 0.1), default=1e-4, help="relative tolerance per point (1e-4)"
+    )
     p.add_argument(
         "--pair",
-        type=float,
+        type=bounded(0.0, 1000.0),
         nargs=2,
         default=(0.3, 1.0),
         metavar=("KP", "KI"),

@@ -15,6 +15,7 @@ observed 0.04726 s (0.28 %); its figures show τ = 0.046 s (stable) and 0.048 s 
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from collections.abc import Sequence
@@ -179,8 +180,12 @@ def find_onset(
         workers = 1
     pool = ThreadPoolExecutor(max(1, workers))
 
+    # Every run gets its own folder, numbered in the order the runs are asked for: a search may
+    # ask for the same delay twice (with --rtol 0, or a repeat twice as long).
+    numbers = itertools.count(1)
+
     def plain(delay: float, suffix: str = "") -> RunOutcome:
-        folder = out_dir / "runs" / f"tau_{round(delay * 1e9)}ns{suffix}"
+        folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns{suffix}"
         return run_at_delay(settings.longer(2.0) if suffix else settings, delay, folder)
 
     def one(delay: float) -> RunOutcome:

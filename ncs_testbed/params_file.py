@@ -1,0 +1,107 @@
+"""A ROS 2 parameters file checked before any node starts (pure).
+
+A node that is given a malformed file fails in rcl with a traceback, and one that is given an
+unknown node key or parameter name silently ignores it; both are caught here instead, with one
+line naming the problem. The loop nodes' parameter names come from their cores' tables.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from dc_motor_sim.parameters import PARAMETERS as MOTOR_PARAMETERS
+from delay_relay.parameters import PARAMETERS as RELAY_PARAMETERS
+from ncs_nodekit.table import TIME_MODE
+from pi_controller.parameters import PARAMETERS as CONTROLLER_PARAMETERS
+
+__all__ = ["MAX_BYTES", "ParamsFileError", "check_params_file", "known_parameters"]
+
+MAX_BYTES = 1_000_000
+"""A parameters file larger than this is refused (a real one is a few kB)."""
+
+# Every rclpy node declares these itself.
+_BUILTIN = {"use_sim_time", "start_type_description_service", "qos_overrides"}
+_BUILTIN_PREFIXES = ("qos_overrides.",)
+
+
+class ParamsFileError(ValueError):
+    """The parameters file cannot be used; the message says why, in one line."""
+
+
+def known_parameters() -> dict[str, set[str] | None]:
+    """Node name → the parameters it declares (None: a node whose names are not checked).
+
+    The recorder and the time owner are ROS modules, whose tables cannot be read from pure
+    code; their node keys are accepted, their parameter names are left to the node.
+    """
+    names = {
+        "dc_motor_sim": {p.name for p in MOTOR_PARAMETERS},
+        "pi_controller": {p.name for p in CONTROLLER_PARAMETERS},
+        "feedback": {p.name for p in RELAY_PARAMETERS},
+        "feedforward": {p.name for p in RELAY_PARAMETERS},
+    }
+    out: dict[str, set[str] | None] = {k: v | {TIME_MODE.name} for k, v in names.items()}
+    out.update({"recorder": None, "lockstep_clock": None})
+    return out
+
+
+def _node_name(key: str) -> str:
+    """The node name of a parameters-file key (``/ns/node``, ``node``, ``/**``)."""
+    return key.rsplit("/", 1)[-1]
+
+
+def _is_builtin(name: str) -> bool:
+    return name in _BUILTIN or name.startswith(_BUILTIN_PREFIXES)
+
+
+def check_params_file(path: str | Path) -> dict[str, Any]:
+    """Parse and check a parameters file; return its content.
+
+    Raises
+    ------
+    ParamsFileError
+        If the file is missing, not a regular file, too large, not UTF-8 YAML, not a mapping
+        of node keys to ``{ros__parameters: {...}}``, or names a node or a parameter that no
+        node of the loop has. A wildcard key (``/**``, ``/*``) may set any known parameter.
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise ParamsFileError(f"params file not found or not a regular file: {p}")
+    if p.stat().st_size > MAX_BYTES:
+        raise ParamsFileError(f"params file {p} is larger than {MAX_BYTES} bytes")
+    try:
+        data = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise ParamsFileError(f"params file {p} is not UTF-8 text") from None
+    except yaml.YAMLError as exc:
+        where = getattr(exc, "problem_mark", None)
+        line = f" at line {where.line + 1}" if where is not None else ""
+        raise ParamsFileError(f"params file {p} is not valid YAML{line}") from None
+    if not isinstance(data, dict) or not data:
+        raise ParamsFileError(
+            f"params file {p}: expected a mapping of node names, got {data!r:.60}"
+        )
+    known = known_parameters()
+    every = set().union(*(v for v in known.values() if v is not None))
+    for key, entry in data.items():
+        if not isinstance(key, str):
+            raise ParamsFileError(f"params file {p}: node key {key!r} is not a name")
+        node = _node_name(key)
+        wildcard = node in ("**", "*")
+        if not wildcard and node not in known:
+            raise ParamsFileError(
+                f"params file {p}: unknown node {key!r} (the loop's nodes: {', '.join(known)})"
+            )
+        params = entry.get("ros__parameters") if isinstance(entry, dict) else None
+        if not isinstance(params, dict) or set(entry) != {"ros__parameters"}:
+            raise ParamsFileError(f"params file {p}: {key!r} must hold one 'ros__parameters' map")
+        allowed = every if wildcard else known[node]
+        if allowed is None:
+            continue
+        for name in params:
+            if not (isinstance(name, str) and (name in allowed or _is_builtin(name))):
+                raise ParamsFileError(f"params file {p}: {key!r} has no parameter {name!r}")
+    return data
