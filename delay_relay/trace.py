@@ -12,8 +12,12 @@ import csv
 import io
 import math
 import os
+import stat
 
-__all__ = ["TraceFileError", "read_trace_csv"]
+__all__ = ["MAX_TRACE_BYTES", "TraceFileError", "read_trace_csv"]
+
+MAX_TRACE_BYTES = 64_000_000
+"""A trace file larger than this is refused: about 4 million delays, over an hour at 1 kHz."""
 
 
 class TraceFileError(ValueError):
@@ -40,11 +44,23 @@ def read_trace_csv(path: str | os.PathLike[str]) -> tuple[float, ...]:
         header names no ``delay``/``delay_s`` column (or more than one).
     """
     name = os.fspath(path)
+    # Only a regular file: open() of a FIFO or a device blocks until a writer appears, which
+    # would stall the node (and its parameter service) or the launcher.
     try:
-        with open(name, encoding="utf-8-sig", newline="") as f:
-            text = f.read()
+        info = os.stat(name)
     except OSError as exc:
         raise TraceFileError(f"path={name!r} cannot be read: {exc}") from exc
+    if not stat.S_ISREG(info.st_mode):
+        raise TraceFileError(f"path={name!r} is not a regular file")
+    if info.st_size > MAX_TRACE_BYTES:
+        raise TraceFileError(f"path={name!r} is larger than {MAX_TRACE_BYTES} bytes")
+    try:
+        with open(name, encoding="utf-8-sig", newline="") as f:
+            text = f.read(MAX_TRACE_BYTES + 1)
+    except (OSError, UnicodeDecodeError) as exc:
+        raise TraceFileError(f"path={name!r} cannot be read: {exc}") from exc
+    if len(text) > MAX_TRACE_BYTES:
+        raise TraceFileError(f"path={name!r} is larger than {MAX_TRACE_BYTES} bytes")
     return _parse_trace_csv(text, name)
 
 

@@ -82,7 +82,10 @@ def run(args: argparse.Namespace) -> int:
     stats: dict = {}
 
     def play(node, executor, stop: threading.Event) -> int:
-        replayer = Replayer(node, args.file, rate=args.rate, topics=args.topics, clock=args.clock)
+        replayer = Replayer(
+            node, args.file, rate=args.rate, topics=args.topics, clock=args.clock,
+            require_topics=True,
+        )  # fmt: skip
         end = time.monotonic() + max(0.0, args.start_delay)
         while time.monotonic() < end and not stop.is_set():
             executor.spin_once(timeout_sec=0.05)

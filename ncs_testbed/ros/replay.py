@@ -131,6 +131,9 @@ class Replayer:
     qos_overrides : mapping, optional
         QoS per topic that replaces the recorded offer (as ``ros2 bag play
         --qos-profile-overrides-path`` does), for a reader that needs another profile.
+    require_topics : bool
+        Refuse (RecordingError) a requested topic that the recording does not have, rather
+        than replaying the others (what a user who named the topics wants to know).
 
     Each topic is published with the QoS its recording offered (the channel metadata
     ``offered_qos_profiles``), by rosbag2's rule: see :mod:`ncs_testbed.ros.playback_qos`.
@@ -148,6 +151,7 @@ class Replayer:
         topics: Sequence[str] | None = None,
         clock: bool = False,
         qos_overrides: Mapping[str, QoSProfile] | None = None,
+        require_topics: bool = False,
     ) -> None:
         if not (rate > 0 and rate < float("inf")):
             raise RecordingError(f"rate must be a positive number, got {rate}")
@@ -158,8 +162,14 @@ class Replayer:
         self.stats = ReplayStats()
         self.qos: dict[str, QoSProfile] = {}
         self._overrides = dict(qos_overrides or {})
+        channels = _channels(self.path)
+        missing = sorted(set(self.topics or ()) - set(channels))
+        if missing and require_topics:
+            raise RecordingError(
+                f"not in {self.path.name}: {', '.join(missing)} (it has: {', '.join(channels)})"
+            )
         # Create every publisher first, so that subscribers can match before the first message.
-        for topic, channel in _channels(self.path).items():
+        for topic, channel in channels.items():
             if (self.topics is None and topic not in DEFAULT_EXCLUDED) or (
                 self.topics is not None and topic in self.topics
             ):
@@ -237,7 +247,7 @@ def main(args: list[str] | None = None) -> int:
         if not file:
             raise RecordingError("parameter 'file' (the MCAP to replay) is required")
         replayer = Replayer(node, Path(file), rate=rate, topics=[t for t in topics if t],
-                            clock=clock)  # fmt: skip
+                            clock=clock, require_topics=True)  # fmt: skip
         stats = replayer.play(executor, stop, loop=do_loop)
         node.get_logger().info(f"replay finished: {stats.summary()}")
 
