@@ -44,6 +44,7 @@ from ncs_lockstep.protocol import FOREVER_NS
 from ncs_nodekit.diagnostics import ERROR, OK, WARN, Diagnostics, Report
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
+from ncs_nodekit.stamps import StampCheck
 from ncs_nodekit.timers import replace_timer
 
 __all__ = ["DCMotorNode", "main"]
@@ -85,6 +86,8 @@ class DCMotorNode(Node):
         self._ages: deque[float] = deque(maxlen=_AGE_WINDOW)
         self._commands = 0
         self._invalid = 0
+        self._invalid_stamps = 0
+        self._stamps = StampCheck(now)
         self._last_command_ns: int | None = None
         self._watchdog_at_ns: int | None = None
         self._trip_reported = False
@@ -216,6 +219,9 @@ class DCMotorNode(Node):
             self._invalid += 1
             return
         stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._stamps.problem(stamp, now) is not None:
+            self._invalid_stamps += 1
+            return
         self._sim.set_voltage(now, float(msg.effort[0]))
         self._watchdog.feed(now)
         self._commands += 1
@@ -287,6 +293,7 @@ class DCMotorNode(Node):
         values = {
             "commands": self._commands,
             "invalid_commands": self._invalid,
+            "invalid_stamps": self._invalid_stamps,
             "command_age_median_s": float(np.median(ages)) if ages.size else None,
             "command_age_p99_s": float(np.percentile(ages, 99)) if ages.size else None,
             "command_age_window": int(ages.size),

@@ -39,6 +39,7 @@ from ncs_nodekit.diagnostics import OK, WARN, Diagnostics, Report
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
 from ncs_nodekit.qos import LATCHED_QOS
+from ncs_nodekit.stamps import StampCheck
 from ncs_nodekit.timers import replace_timer
 from pi_controller.law import INTEGRATORS, ControllerConfigError, PILaw, is_valid_sample
 from pi_controller.parameters import PARAMETERS, TRIGGERS
@@ -79,7 +80,9 @@ class PIControllerNode(Node):
         self._invalid = 0
         self._invalid_setpoints = 0
         self._stale = 0
+        self._invalid_stamps = 0
         self._last_command = math.nan
+        self._stamps = StampCheck(0 if self._lockstep else self.get_clock().now().nanoseconds)
 
         # History of 100 samples (0.1 s at 1 kHz) both ways: a reliable reader that falls behind
         # briefly (the recorder, or this node on a loaded host) is caught up from it instead of
@@ -200,11 +203,20 @@ class PIControllerNode(Node):
         else:
             self._handle_measurement(msg)
 
+    def _now_ns(self) -> int:
+        """The receiver's clock, ns: the exact simulated time in lockstep."""
+        if self._lockstep_party is not None:
+            return self._lockstep_party.now_ns
+        return self.get_clock().now().nanoseconds
+
     def _handle_measurement(self, msg: JointState) -> None:
         """Validate, then run the law (trigger event) or store for the timer (trigger period)."""
         stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         if not msg.velocity or not math.isfinite(msg.velocity[0]):
             self._invalid += 1
+            return
+        if self._stamps.problem(stamp_ns, self._now_ns()) is not None:
+            self._invalid_stamps += 1
             return
         if self._last_stamp_ns is not None and stamp_ns < self._last_stamp_ns:
             # Older than a measurement already used (reordered by the network): drop it.
@@ -257,6 +269,7 @@ class PIControllerNode(Node):
             "invalid_measurements": self._invalid,
             "invalid_setpoints": self._invalid_setpoints,
             "stale_measurements": self._stale,
+            "invalid_stamps": self._invalid_stamps,
             "kp": self._law.kp,
             "ki": self._law.ki,
             "integrator": self._law.integrator,

@@ -149,7 +149,9 @@ def test_motor_status_ok_then_error_when_tripped(context):
         # 100 V for 1 ms: |ω| passes a trip level of 1e-6 rad/s, so the motor trips.
         node._sim.set_omega_trip(1e-6)
         t0 = node._now_ns()
-        node._apply_command(JointState(name=["motor"], effort=[100.0]), t0)
+        command = JointState(name=["motor"], effort=[100.0])
+        command.header.stamp.sec, command.header.stamp.nanosec = divmod(t0, 1_000_000_000)
+        node._apply_command(command, t0)
         node._take_sample(t0 + 1_000_000)
         status = node._diagnostics.status()
         assert status.level == ERROR
@@ -176,7 +178,8 @@ def test_controller_warns_while_saturated(context):
     try:
         assert node._diagnostics.status().name == CONTROLLER
         assert node._diagnostics.status().level == OK
-        node._handle_measurement(_measurement(1_000_000, 0.0))
+        # Stamped now: a stamp from before the run (1970) would be dropped as untrusted.
+        node._handle_measurement(_measurement(node.get_clock().now().nanoseconds, 0.0))
         status = node._diagnostics.status()
         assert status.level == WARN
         assert status.message == "saturated"

@@ -16,11 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
-from ncs_testbed.cli.values import count, finite, nonnegative, positive
+from ncs_testbed.cli.values import count, finite, positive
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.ros.launcher import running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
+from ncs_testbed.ros.monitor import SetpointError
 from ncs_testbed.ros.summary import status_line, summarize
 from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 
@@ -107,10 +108,11 @@ def register(sub: argparse._SubParsersAction) -> None:
             help=f"{tau}: a constant in s (e.g. 0.02), or constant:delay=S | uniform:low=S,high=S "
             "| normal:mean=S,std=S,min=S | shifted_exponential:min=S,mean=S | trace:file=CSV",
         )
-        # The old name of a constant delay: it read too much like --<path>-delay.
+        # The old name of a constant delay: it read too much like --<path>-delay. Its value is
+        # only required finite here, so that it warns first and then meets the same check.
         add_deprecated_alias(
             g, f"--delay-{path}", f"--{path}-delay S", dest=f"{path}_delay_old",
-            value_type=nonnegative, metavar="S",
+            value_type=finite, metavar="S",
         )  # fmt: skip
         g.add_argument(
             f"--{path}-loss",
@@ -270,7 +272,10 @@ def _run(
         if spec.record and not mon.wait_for_recorder(args.startup_timeout, stop):
             print("ncs-testbed run: warning: the recorder has not subscribed to every topic",
                   file=sys.stderr)  # fmt: skip
-        start_ns = mon.step_setpoint(spec.setpoint)
+        try:
+            start_ns = mon.step_setpoint(spec.setpoint)
+        except (SetpointError, TimeoutError) as exc:
+            return _abort(loop, loop.group.failed(), str(exc))
         deadline = time.monotonic() + args.duration
         while (left := deadline - time.monotonic()) > 0 and not stop.is_set():
             mon.spin_for(min(left, 0.2))

@@ -23,9 +23,13 @@ from std_msgs.msg import Float64
 
 from ncs_nodekit.diagnostics import DIAGNOSTICS_TOPIC
 from ncs_nodekit.qos import LATCHED_QOS
-from ncs_nodekit.status_names import RECORDER
+from ncs_nodekit.status_names import CONTROLLER, RECORDER
 
-__all__ = ["LoopMonitor", "Trace"]
+__all__ = ["LoopMonitor", "SetpointError", "Trace"]
+
+
+class SetpointError(RuntimeError):
+    """The controller did not take the set-point step: the run would not be the one asked for."""
 
 
 @dataclass
@@ -119,15 +123,38 @@ class LoopMonitor:
         self._setpoint_pub = self.node.create_publisher(Float64, "controller/setpoint", LATCHED_QOS)
 
     def step_setpoint(self, value: float, timeout_s: float = 10.0) -> int:
-        """Publish a setpoint step once the controller subscribes; returns the wall time (ns).
+        """Publish a set-point step once the controller subscribes, and wait until it took it.
 
         This is the one thing the monitor publishes: the reference step that starts a run.
+        Returns the wall time of the publication (ns); raises SetpointError if the controller's
+        diagnostics do not report the new set-point within ``timeout_s``.
         """
         if not self.spin_until(lambda: self._setpoint_pub.get_subscription_count() > 0, timeout_s):
             raise TimeoutError(
                 f"pi_controller did not subscribe to {self._setpoint_pub.topic_name}"
             )
-        return self.publish_setpoint(value)
+        sent = self.publish_setpoint(value)
+        self.confirm_setpoint(value, sent, timeout_s)
+        return sent
+
+    def confirm_setpoint(self, value: float, after_ns: int, timeout_s: float) -> None:
+        """Wait until the controller itself reports ``value`` as its set-point.
+
+        A matched subscription is not proof that the step arrived; the controller's own
+        diagnostics (sent after ``after_ns``, wall ns) are. Raises SetpointError otherwise, so
+        that a run in which the step never took effect is an error that says so.
+        """
+
+        def taken() -> bool:
+            fresh = self.diagnostics_received_ns.get(CONTROLLER, 0) > after_ns
+            return fresh and self.diagnostics[CONTROLLER].get("setpoint") == float(value)
+
+        if not self.spin_until(taken, timeout_s):
+            seen = self.diagnostics.get(CONTROLLER, {}).get("setpoint", "nothing")
+            raise SetpointError(
+                f"the controller did not take the set-point {value:g} rad/s within "
+                f"{timeout_s:g} s (it reports {seen})"
+            )
 
     def publish_setpoint(self, value: float) -> int:
         """Publish a set-point now, subscribed or not; returns the wall time (ns).

@@ -98,7 +98,8 @@ def test_lockstep_run_prints_summary(tmp_path):
         # The deprecated alias still reaches the same validation, with its warning.
         (["--delay-feedforward", "-0.1"], "--delay-feedforward is deprecated"),
         (["--feedforward-loss", "bernoulli:p=1.5"], "p"),
-        (["--kp", "nan"], "kp must be finite"),
+        # Refused by the option's own type, before the spec is built.
+        (["--kp", "nan"], "argument --kp: must be finite"),
         (["--feedback-delay", "uniform:low=0.03,high=0.01"], "low"),
         (["--feedback-delay", "warp:speed=9"], "unknown model"),
         (["--motor", "lab-13"], "lab-13"),
