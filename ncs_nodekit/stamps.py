@@ -28,16 +28,19 @@ class StampCheck:
 
     Parameters
     ----------
-    start_ns : int
-        When the receiver started, in its own clock, ns (0 in lockstep).
+    start_ns : int or None
+        When the receiver started, in its own clock, ns (0 in lockstep); None for a receiver
+        that may be fed a recording, whose stamps are from the recording's own time (the
+        controller, under ``replay --check-controller`` or ``ros2 bag play``): it then checks
+        only that stamps are not in the future.
     """
 
-    start_ns: int
+    start_ns: int | None
 
     def problem(self, stamp_ns: int, now_ns: int) -> str | None:
         """Why a stamp (ns) received at ``now_ns`` (ns) is not trusted, or None if it is."""
         if stamp_ns > now_ns + FUTURE_TOLERANCE_NS:
             return "in the future"
-        if stamp_ns < self.start_ns - MAX_AGE_NS:
+        if self.start_ns is not None and stamp_ns < self.start_ns - MAX_AGE_NS:
             return "before the run began"
         return None

@@ -82,7 +82,9 @@ class PIControllerNode(Node):
         self._stale = 0
         self._invalid_stamps = 0
         self._last_command = math.nan
-        self._stamps = StampCheck(0 if self._lockstep else self.get_clock().now().nanoseconds)
+        # Measurements may come from a recording (a replay), stamped in its own time: only the
+        # future is refused here; their order is checked as stale.
+        self._stamps = StampCheck(None)
 
         # History of 100 samples (0.1 s at 1 kHz) both ways: a reliable reader that falls behind
         # briefly (the recorder, or this node on a loaded host) is caught up from it instead of

@@ -32,3 +32,9 @@ def test_lockstep_stamps_are_never_before_the_start():
     check = StampCheck(0)
     assert check.problem(0, 0) is None
     assert check.problem(10**9 + FUTURE_TOLERANCE_NS + 1, 10**9) == "in the future"
+
+
+def test_a_receiver_fed_recordings_checks_only_the_future():
+    check = StampCheck(None)
+    assert check.problem(0, NOW) is None  # a replayed lockstep recording starts at t = 0
+    assert check.problem(NOW + FUTURE_TOLERANCE_NS + 1, NOW) == "in the future"

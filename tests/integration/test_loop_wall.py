@@ -74,7 +74,11 @@ def test_step_response_matches_model(loop_factory):
     # sampling (gaps of a few ms under load).
     spread = np.max(np.abs(model_response(p99, 2.5, 10.0) - model))
     tolerance = spread + 0.1
-    error = np.max(np.abs(y[keep] - predicted))
+    # The latency spread bounds the error except around a scheduling hiccup of a loaded host
+    # (a command held for tens of ms, seen once in three runs on a slow 2-core host), which
+    # lasts a few samples: 98 % of the samples must be within the tolerance, the worst 2 %
+    # (12 samples, 48 ms) may not.
+    error = np.quantile(np.abs(y[keep] - predicted), 0.98)
     # 2.5 s at 250 Hz is 626 samples; the timer may skip a few under load.
     assert keep.sum() > 500, "too few samples were recorded"
     assert error <= tolerance, (error, tolerance, median, p99)

@@ -49,8 +49,17 @@ def test_live_diagnostics_names_values_and_saturation(loop_factory):
         assert _level(status) == OK, (name, status)
     # A tiny output limit: the controller saturates at once and says so.
     assert set_parameters(mon, "/pi_controller", {"u_max": 0.01})[0].successful
-    status = mon.fresh_diagnostics(CONTROLLER, time.time_ns(), 5.0)
-    assert _level(status) == WARN, status
+    # The first report after the change may come before the next law step (at most one sample
+    # later): wait up to 5 s for the report that follows a step at the new limit.
+    changed = time.time_ns()
+    assert mon.spin_until(
+        lambda: (
+            mon.diagnostics_received_ns.get(CONTROLLER, 0) > changed
+            and _level(mon.diagnostics[CONTROLLER]) == WARN
+        ),
+        5.0,
+    ), mon.diagnostics.get(CONTROLLER)
+    status = mon.diagnostics[CONTROLLER]
     assert status["message"] == "saturated", status
     assert status["saturated"] is True
 
