@@ -67,16 +67,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def settings_from_args(args: argparse.Namespace) -> RunSettings:
     """The run settings the options describe (raises ValueError on bad values)."""
+    # The options' own types (ncs_testbed.cli.values) have checked every number's range.
     if args.rtol is None:
         args.rtol = 1e-5 if args.time_mode == "lockstep" else 2e-3
-    for name in ("kp", "ki", "sample_period", "rtol"):
-        value = getattr(args, name)
-        if not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be a finite number >= 0")
-    if not 1 / 20000 <= args.sample_period <= 1.0:
-        raise ValueError("--sample-period must be in [5e-5, 1] s")
-    if args.workers is not None and args.workers < 1:
-        raise ValueError("--workers must be >= 1")
     settings = RunSettings(
         kp=args.kp,
         ki=args.ki,

@@ -59,11 +59,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Sweep, then the figures and the report."""
-    points = load_grid(args.grid)
-    if args.workers is not None and args.workers < 1:
-        raise ValueError("--workers must be >= 1")
-    if not (math.isfinite(args.sample_period) and 5e-5 <= args.sample_period <= 1.0):
-        raise ValueError("--sample-period must be in [5e-5, 1] s")
+    points = load_grid(args.grid)  # the options' types have checked every number's range
     from ncs_testbed.experiments.report import write_sweep_report  # matplotlib only here
 
     base = RunSettings(
