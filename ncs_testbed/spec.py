@@ -25,6 +25,7 @@ from dc_motor_sim.model import MotorParameterError
 from delay_relay.loss import LossModel
 from delay_relay.models import ChannelConfigError, DelayModel
 from delay_relay.parameters import delay_model_from_parameters, loss_model_from_parameters
+from ncs_nodekit.status_names import LOOP_STATUSES, RECORDER
 from ncs_testbed.params_file import ParamsFileError, check_params_file, file_motor
 from pi_controller.law import INTEGRATORS
 
@@ -251,6 +252,16 @@ class LoopSpec:
     def lockstep(self) -> bool:
         """Whether the loop runs in lockstep (sim time)."""
         return self.time_mode == "lockstep"
+
+    @property
+    def monitor_topics(self) -> tuple[str, str]:
+        """The plant's state and command topics, as a live monitor watches them."""
+        return ("motor/state", "motor/command")
+
+    @property
+    def statuses(self) -> tuple[str, ...]:
+        """The diagnostic statuses the loop's nodes publish (the recorder's when recording)."""
+        return (*LOOP_STATUSES.values(), *((RECORDER,) if self.record else ()))
 
     def nodes(
         self, metadata_file: Path | None = None, report_file: Path | None = None

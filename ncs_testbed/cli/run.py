@@ -16,6 +16,12 @@ from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
+from ncs_testbed.cli.run_structure import (
+    MOTOR_ONLY,
+    add_run_options,
+    run_structure,
+    structure_spec_from_args,
+)
 from ncs_testbed.cli.values import count, finite, positive
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.ros.launcher import NotRespondingError, running_loop
@@ -24,6 +30,7 @@ from ncs_testbed.ros.lockstep_summary import summarize_lockstep
 from ncs_testbed.ros.monitor import SetpointError
 from ncs_testbed.ros.summary import status_line, summarize
 from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
+from ncs_testbed.structure_spec import StructureSpec
 
 __all__ = ["delay_fields", "parse_model", "register", "run"]
 
@@ -87,6 +94,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "run",
         help="run the delayed loop as separate ROS 2 processes over DDS",
         description="Start dc_motor_sim, pi_controller and two delay_relay processes.",
+    )
+    p.add_argument(
+        "--system",
+        choices=("motor", "structure"),
+        default="motor",
+        help="motor: document 000's DC motor loop (default); structure: document 001's shear "
+        "frame with delayed sensor channels",
     )
     g = p.add_argument_group("controller and motor")
     g.add_argument("--kp", type=finite, default=0.3, help="proportional gain (default 0.3)")
@@ -168,7 +182,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--startup-timeout", type=positive, default=30.0, help="s to wait for the loop")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.add_argument("--no-status", action="store_true", help="no live status line")
-    p.set_defaults(run=run)
+    add_run_options(p)
+    p.set_defaults(run=run, motor_defaults={n: p.get_default(n) for n in MOTOR_ONLY})
 
 
 def delay_fields(text: str) -> dict[str, Any]:
@@ -245,19 +260,33 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
 
 def run(args: argparse.Namespace) -> int:
     """Validate, start, watch, summarise; returns the exit code."""
-    spec = spec_from_args(args)  # SpecError (a ValueError) → exit 2 before anything starts
+    if args.system == "structure":
+        # SpecError (a ValueError) → exit 2 before anything starts.
+        spec = structure_spec_from_args(args, _relay, args.motor_defaults)
+    else:
+        _refuse_structure_options(args)
+        spec = spec_from_args(args)
     out = Path(args.out or f"runs/run-{datetime.now():%Y%m%d-%H%M%S}")
     show = not args.no_status and sys.stderr.isatty()
     # Ctrl-C or SIGTERM ends the run early but cleanly: teardown and a summary, exit 130.
     stop = threading.Event()
     previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in _STOP_SIGNALS}
     try:
+        if isinstance(spec, StructureSpec):
+            return run_structure(spec, args, out, stop)
         if spec.lockstep:
             return _run_lockstep(spec, args, out, stop)
         return _run(spec, args, out, show, stop)
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _refuse_structure_options(args: argparse.Namespace) -> None:
+    """Structure options given to the motor loop are an error, not silently ignored."""
+    if args.sensor or args.ground or args.initial_velocity or args.undamped:
+        raise SpecError("--sensor, --ground, --initial-velocity and --undamped need "
+                        "--system structure")  # fmt: skip
 
 
 def _run(

@@ -90,7 +90,8 @@ def flatten(msg: Any, prefix: str = "") -> dict[str, float | int]:
 
     Numbers are kept (ints and bools as int); ``builtin_interfaces`` Time and Duration become
     ns (int); nested messages are flattened (``twist.linear.x``); a numeric array gives its
-    first element (NaN if empty); a ``std_msgs/Header``, strings and arrays of strings or
+    first element (NaN if empty) and, when it has more than one, every element as
+    ``name[i]`` (``position[4]``, 0-based); a ``std_msgs/Header``, strings and arrays of strings or
     messages are left out (:func:`load` keeps the header stamp as ``stamp_ns``). A
     ``DiagnosticArray`` gives one value per status key whose value parses as a number, named
     ``<status name>/<key>``.
@@ -112,6 +113,9 @@ def flatten(msg: Any, prefix: str = "") -> dict[str, float | int]:
         elif name in arrays:
             if arrays[name]:
                 out[key] = float(value[0]) if len(value) else math.nan
+                if len(value) > 1:
+                    # Every element too, for multi-joint states (a shear frame's storeys).
+                    out.update({f"{key}[{i}]": float(v) for i, v in enumerate(value)})
         elif isinstance(value, (bool, int, float)):
             out[key] = int(value) if isinstance(value, bool) else value
     return out

@@ -25,7 +25,7 @@ from ncs_testbed.margins.quasipoly import MarginError
 from ncs_testbed.margins.sampled import sampled_delay_margin
 from ncs_testbed.spec import LoopSpec
 
-__all__ = ["git_commit", "run_metadata"]
+__all__ = ["git_commit", "provenance", "run_metadata"]
 
 
 def git_commit(path: Path | None = None) -> str | None:
@@ -93,6 +93,14 @@ def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, A
         "lockstep": {"duration": spec.duration, "window": spec.lockstep_window}
         if time_mode == "lockstep"
         else None,
+        **provenance(),
+        "prediction": prediction,
+    }
+
+
+def provenance() -> dict[str, Any]:
+    """Package version, git commit, host and start time of a run (JSON-ready)."""
+    return {
         "package_version": __version__,
         "git_commit": git_commit(),
         "host": {
@@ -101,5 +109,4 @@ def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, A
             "python": platform.python_version(),
         },
         "start_time": datetime.datetime.now(datetime.UTC).isoformat(),
-        "prediction": prediction,
     }

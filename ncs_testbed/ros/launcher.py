@@ -7,19 +7,18 @@ it into child processes with their environment, and joins the same domain with a
 from __future__ import annotations
 
 import contextlib
-import json
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ncs_nodekit.status_names import LOOP_STATUSES, RECORDER
 from ncs_testbed.liveness import Silence, liveness_bound, silent_nodes, watch_time
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.ros.processes import ProcessGroup
 from ncs_testbed.ros.session import dds_environ
 from ncs_testbed.spec import LoopSpec
+from ncs_testbed.structure_spec import StructureSpec
 
 __all__ = ["NotRespondingError", "RunningLoop", "running_loop"]
 
@@ -32,7 +31,7 @@ class NotRespondingError(RuntimeError):
 class RunningLoop:
     """Handles of a started loop."""
 
-    spec: LoopSpec
+    spec: LoopSpec | StructureSpec
     domain: int
     env: dict[str, str]
     group: ProcessGroup
@@ -43,7 +42,7 @@ class RunningLoop:
     @property
     def statuses(self) -> tuple[str, ...]:
         """The diagnostic statuses the loop's nodes publish (the recorder's when recording)."""
-        return (*LOOP_STATUSES.values(), *((RECORDER,) if self.spec.record else ()))
+        return self.spec.statuses
 
     @property
     def liveness_bound_s(self) -> float:
@@ -77,7 +76,7 @@ class RunningLoop:
 
 @contextlib.contextmanager
 def running_loop(
-    spec: LoopSpec,
+    spec: LoopSpec | StructureSpec,
     out_dir: Path,
     *,
     domain: int | None = None,
@@ -89,8 +88,8 @@ def running_loop(
 
     Parameters
     ----------
-    spec : LoopSpec
-        The loop (validated here first).
+    spec : LoopSpec or StructureSpec
+        The loop (validated here first): the motor loop or the structure loop.
     out_dir : pathlib.Path
         Run folder: node logs go to ``out_dir/logs``, ROS logs to ``out_dir/ros_log``.
     domain : int, optional
@@ -106,10 +105,9 @@ def running_loop(
     out_dir.mkdir(parents=True, exist_ok=True)
     metadata_file = None
     if spec.record:
-        from ncs_testbed.recording.metadata import run_metadata  # the theory, only when recording
+        from ncs_testbed.recording.metadata_file import write_metadata  # theory: when recording
 
-        metadata_file = out_dir / "run_metadata.json"
-        metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))
+        metadata_file = write_metadata(spec, out_dir)
     with claim_domain(domain) as dom:
         env = ros_environment(dom, out_dir / "ros_log", localhost_only=localhost_only)
         with ProcessGroup(out_dir / "logs") as group:
@@ -118,7 +116,7 @@ def running_loop(
                 group.start(name, exe, args, env, prefix=[*(prefixes or {}).get(name, []), *rt])
             # The monitor joins the same domain; set the variables for this process's rclpy.
             with dds_environ(env):
-                monitor = LoopMonitor(record=record, namespace=spec.ns)
+                monitor = LoopMonitor(*spec.monitor_topics, record=record, namespace=spec.ns)
             try:
                 yield RunningLoop(spec, dom, env, group, monitor, out_dir)
             finally:

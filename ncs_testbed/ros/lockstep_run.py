@@ -20,6 +20,7 @@ from typing import Any
 from ncs_testbed.ros.environment import claim_domain, ros_environment
 from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
 from ncs_testbed.spec import LoopSpec, SpecError
+from ncs_testbed.structure_spec import StructureSpec
 
 __all__ = ["LockstepRun", "LockstepRunError", "run_lockstep"]
 
@@ -35,7 +36,7 @@ class LockstepRunError(RuntimeError):
 class LockstepRun:
     """The outcome of one lockstep run."""
 
-    spec: LoopSpec
+    spec: LoopSpec | StructureSpec
     out_dir: Path
     domain: int
     mcap: Path | None
@@ -54,7 +55,7 @@ def _describe(child: ChildProcess) -> str:
 
 
 def run_lockstep(
-    spec: LoopSpec,
+    spec: LoopSpec | StructureSpec,
     out_dir: Path,
     *,
     domain: int | None = None,
@@ -66,7 +67,7 @@ def run_lockstep(
 
     Parameters
     ----------
-    spec : LoopSpec
+    spec : LoopSpec or StructureSpec
         The loop; ``spec.time_mode`` must be ``"lockstep"``. Recorded when ``spec.record`` is set.
     out_dir : pathlib.Path
         Run folder (logs, ROS logs, the owner's report, the run metadata).
@@ -93,10 +94,9 @@ def run_lockstep(
     out_dir.mkdir(parents=True, exist_ok=True)
     metadata_file = None
     if spec.record:
-        from ncs_testbed.recording.metadata import run_metadata
+        from ncs_testbed.recording.metadata_file import write_metadata
 
-        metadata_file = out_dir / "run_metadata.json"
-        metadata_file.write_text(json.dumps(run_metadata(spec), indent=2, allow_nan=False))
+        metadata_file = write_metadata(spec, out_dir)
     report_file = out_dir / "lockstep_report.json"
     report_file.unlink(missing_ok=True)
     limit = wall_limit_s if wall_limit_s is not None else 120.0 + 30.0 * spec.duration
