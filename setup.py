@@ -22,6 +22,7 @@ setup(
             "ncs_lockstep*",
             "ncs_nodekit*",
             "shear_frame_sim*",
+            "structure_controller*",
         ]
     ),
     # Read by the code itself at run time (the Fast DDS profile of a local run), so it travels
