@@ -28,6 +28,7 @@ from ncs_testbed.margins.structure.layout import (
 )
 from ncs_testbed.spec import RelaySpec, SpecError, _param, validate_namespace
 from pi_controller.law import INTEGRATORS
+from structure_controller.parameters import GAIN_RANGE
 from shear_frame_sim.model import PRESETS, ShearFrameError, get_frame
 
 __all__ = ["STRUCTURE_TOPICS", "StructureSpec", "channel_name"]
@@ -122,11 +123,12 @@ class StructureSpec:
             if not isinstance(s, Sensor):
                 raise SpecError(f"sensor {k} must be a Sensor, got {s!r}")
         self.layout()
+        # Gains are ≥ 0 as in eq. 24 (a sign goes in the weights a_k); the controller's ranges.
         numbers = {
-            "mu": (self.mu, 0.0, 1e6),
-            "k0": (self.k0, -1e6, 1e6),
-            "k1": (self.k1, -1e6, 1e6),
-            "k2": (self.k2, -1e6, 1e6),
+            "mu": (self.mu, 0.0, GAIN_RANGE[1]),
+            "k0": (self.k0, *GAIN_RANGE),
+            "k1": (self.k1, *GAIN_RANGE),
+            "k2": (self.k2, *GAIN_RANGE),
             "force_limit": (self.force_limit, 0.0, 1e12),
             "rate_hz": (self.rate_hz, 1.0, 20000.0),
             "command_timeout": (self.command_timeout, 0.0, 3600.0),
@@ -252,6 +254,7 @@ class StructureSpec:
             "-p", f"sensor_storeys:={_array(tuple(int(s.storey) for s in self.sensors))}",
             "-p", f"sensor_weights:={_array(tuple(float(s.weight) for s in self.sensors))}",
             "-p", f"n_storeys:={get_frame(self.preset).n}",
+            "-p", f"actuator_storey:={int(self.actuator)}",
             "-p", f"mu:={p(float(self.mu))}",
             "-p", f"k0:={p(float(self.k0))}",
             "-p", f"k1:={p(float(self.k1))}",
