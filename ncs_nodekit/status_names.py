@@ -14,6 +14,7 @@ __all__ = [
     "LOOP_STATUSES",
     "MOTOR",
     "RECORDER",
+    "STRUCTURE",
     "TASKS",
     "field_name",
     "status_name",
@@ -24,6 +25,7 @@ TASKS = {
     "pi_controller": "controller",
     "delay_relay": "relay",
     "recorder": "recording",
+    "shear_frame_sim": "structure",
 }
 """Executable → the task its one diagnostic status reports on."""
 
@@ -43,6 +45,7 @@ CONTROLLER = status_name("pi_controller", TASKS["pi_controller"])
 FEEDBACK = status_name("feedback", TASKS["delay_relay"])
 FEEDFORWARD = status_name("feedforward", TASKS["delay_relay"])
 RECORDER = status_name("recorder", TASKS["recorder"])
+STRUCTURE = status_name("shear_frame_sim", TASKS["shear_frame_sim"])
 LOOP_STATUSES = {
     "motor": MOTOR,
     "controller": CONTROLLER,

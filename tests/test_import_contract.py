@@ -132,7 +132,9 @@ def test_module_discovery_sees_the_packages():
         assert name in mods
     pure = set(pure_modules())
     assert "ncs_testbed.margins.direct_method" in pure
-    assert not {"dc_motor_sim.node", "ncs_testbed.ros.monitor", "ncs_lockstep.owner"} & pure
+    ros = {"dc_motor_sim.node", "shear_frame_sim.node", "ncs_testbed.ros.monitor"}
+    assert not (ros | {"ncs_lockstep.owner"}) & pure
+    assert {"shear_frame_sim.simulator", "shear_frame_sim.ground"} <= pure
 
 
 def test_pure_modules_do_not_import_rclpy():

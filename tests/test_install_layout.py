@@ -15,7 +15,15 @@ from pathlib import Path
 import pytest
 
 CLI = "ncs-testbed"
-NODES = ["dc_motor_sim", "pi_controller", "delay_relay", "recorder", "replay", "lockstep_clock"]
+NODES = [
+    "dc_motor_sim",
+    "shear_frame_sim",
+    "pi_controller",
+    "delay_relay",
+    "recorder",
+    "replay",
+    "lockstep_clock",
+]
 
 
 @pytest.fixture(scope="module")

@@ -22,6 +22,7 @@ ROSDEP = {
     "rclpy": "rclpy",
     "rcl_interfaces": "rcl_interfaces",
     "sensor_msgs": "sensor_msgs",
+    "geometry_msgs": "geometry_msgs",
     "std_msgs": "std_msgs",
     "diagnostic_msgs": "diagnostic_msgs",
     "rosgraph_msgs": "rosgraph_msgs",
