@@ -14,6 +14,7 @@ __all__ = [
     "LOOP_STATUSES",
     "MOTOR",
     "RECORDER",
+    "STRUCTURE",
     "STRUCTURE_CONTROLLER",
     "TASKS",
     "field_name",
@@ -25,6 +26,7 @@ TASKS = {
     "pi_controller": "controller",
     "delay_relay": "relay",
     "recorder": "recording",
+    "shear_frame_sim": "structure",
     "structure_controller": "controller",
 }
 """Executable → the task its one diagnostic status reports on."""
@@ -45,6 +47,7 @@ CONTROLLER = status_name("pi_controller", TASKS["pi_controller"])
 FEEDBACK = status_name("feedback", TASKS["delay_relay"])
 FEEDFORWARD = status_name("feedforward", TASKS["delay_relay"])
 RECORDER = status_name("recorder", TASKS["recorder"])
+STRUCTURE = status_name("shear_frame_sim", TASKS["shear_frame_sim"])
 STRUCTURE_CONTROLLER = status_name("structure_controller", TASKS["structure_controller"])
 LOOP_STATUSES = {
     "motor": MOTOR,

@@ -17,6 +17,7 @@ import pytest
 CLI = "ncs-testbed"
 NODES = [
     "dc_motor_sim",
+    "shear_frame_sim",
     "pi_controller",
     "delay_relay",
     "recorder",
