@@ -28,8 +28,8 @@ from ncs_testbed.margins.structure.layout import (
 )
 from ncs_testbed.spec import RelaySpec, SpecError, _param, validate_namespace
 from pi_controller.law import INTEGRATORS
-from structure_controller.parameters import GAIN_RANGE
 from shear_frame_sim.model import PRESETS, ShearFrameError, get_frame
+from structure_controller.parameters import GAIN_RANGE
 
 __all__ = ["STRUCTURE_TOPICS", "StructureSpec", "channel_name"]
 

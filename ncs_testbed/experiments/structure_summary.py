@@ -22,7 +22,7 @@ __all__ = ["summarize_structure"]
 
 _RELAY_KEYS = ("received", "released", "lost", "dropped_overflow", "dropped_stale")
 _PLANT_KEYS = ("commands", "invalid_commands", "invalid_stamps", "watchdog_expiries", "tripped")
-_CONTROLLER_KEYS = ("commands", "dropped", "invalid_stamps", "saturated")
+_CONTROLLER_KEYS = ("commands", "saturated_commands", "dropped", "invalid_stamps")
 
 
 def _last(diag: Any, key: str) -> int | float | None:
