@@ -133,7 +133,7 @@ class StructureSpec:
             "rate_hz": (self.rate_hz, 1.0, 20000.0),
             "command_timeout": (self.command_timeout, 0.0, 3600.0),
             "displacement_trip": (self.displacement_trip, 0.0, 1e9),
-            "ground_scale": (self.ground_scale, 0.0, 1e3),
+            "ground_scale": (self.ground_scale, -100.0, 100.0),
             "ground_start": (self.ground_start, 0.0, 1e6),
         }
         for name, (value, low, high) in numbers.items():

@@ -51,7 +51,9 @@ def add_run_options(p: argparse.ArgumentParser) -> None:
         help="ground acceleration: a PEER .AT2 or a two-column CSV (t s, a m/s²), or "
         "'synthetic' (seeded Kanai–Tajimi record; see docs/structure.md)",
     )
-    g.add_argument("--ground-scale", type=nonnegative, default=1.0, help="ground motion scale")
+    g.add_argument(
+        "--ground-scale", type=finite, default=1.0, help="ground motion scale, in [-100, 100] (1)"
+    )
     g.add_argument("--ground-seed", type=count, default=0, help="seed of the synthetic record")
     g.add_argument(
         "--ground-start",
