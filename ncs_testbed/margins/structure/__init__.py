@@ -12,6 +12,94 @@
   of the multi-delay DDE, the independent check of the count.
 - :mod:`~ncs_testbed.margins.structure.gain_margin`: the exact gain margin μ* at fixed delays,
   its crossing frequency, and the small-gain test of eqs. 20–22.
-- :mod:`~ncs_testbed.margins.structure.paper_bounds`: the paper's closed forms for the undamped
-  frame, the small-gain test of eq. 26 and the collocated bound of eqs. 33, 41–42.
+- :mod:`~ncs_testbed.margins.structure.delay_margin`: at a fixed gain, the scaled-delay margin
+  α* (every delay α·T_k0) and the stability intervals in one delay, with their crossings.
+- :mod:`~ncs_testbed.margins.structure.root_locus`: the exact closed-loop roots against μ
+  (Figs. 2, 3, 7, 8, 9, 13), followed continuously, with their imaginary-axis crossings.
+- :mod:`~ncs_testbed.margins.structure.paper_bounds`: the paper's closed forms (small-gain
+  tests, eqs. 22, 26, 27, 60; delay limits, eqs. 65–69; gain bounds, eqs. 32, 33, 59, 73) and
+  :func:`paper_bound`, the one that applies to a layout.
 """
+
+from ncs_testbed.margins.structure.characteristic import Characteristic, characteristic
+from ncs_testbed.margins.structure.counting import RootOnAxisError, rhp_count
+from ncs_testbed.margins.structure.delay_margin import (
+    DelayCrossing,
+    DelayMarginError,
+    ScaledDelayMargin,
+    StabilityIntervals,
+    scaled_delay_margin,
+    stability_intervals,
+)
+from ncs_testbed.margins.structure.gain_margin import GainMargin, gain_margin, small_gain_rates
+from ncs_testbed.margins.structure.layout import (
+    LayoutError,
+    Pid,
+    Sensor,
+    StructureLayout,
+    parse_sensor,
+)
+from ncs_testbed.margins.structure.paper_bounds import (
+    CollocatedBound,
+    DelayLimit,
+    NonCollocatedBound,
+    NotApplicableError,
+    PaperBound,
+    approximate_bound,
+    collocated_delay_limit,
+    collocated_small_gain_terms,
+    collocated_velocity_bound,
+    damped_small_gain_terms,
+    non_collocated_velocity_bound,
+    paper_bound,
+    pid_bound_without_delay,
+    poles_move_left,
+    small_gain_stable,
+    small_gain_terms,
+    undelayed_non_collocated,
+)
+from ncs_testbed.margins.structure.root_locus import LocusCrossing, RootLocus, root_locus
+from ncs_testbed.margins.structure.spectral import rightmost_roots, spectral_rhp_count
+
+__all__ = [
+    "Characteristic",
+    "CollocatedBound",
+    "DelayCrossing",
+    "DelayLimit",
+    "DelayMarginError",
+    "GainMargin",
+    "LayoutError",
+    "LocusCrossing",
+    "NonCollocatedBound",
+    "NotApplicableError",
+    "PaperBound",
+    "Pid",
+    "RootLocus",
+    "RootOnAxisError",
+    "ScaledDelayMargin",
+    "Sensor",
+    "StabilityIntervals",
+    "StructureLayout",
+    "approximate_bound",
+    "characteristic",
+    "collocated_delay_limit",
+    "collocated_small_gain_terms",
+    "collocated_velocity_bound",
+    "damped_small_gain_terms",
+    "gain_margin",
+    "non_collocated_velocity_bound",
+    "paper_bound",
+    "parse_sensor",
+    "pid_bound_without_delay",
+    "poles_move_left",
+    "rhp_count",
+    "rightmost_roots",
+    "root_locus",
+    "scaled_delay_margin",
+    "small_gain_rates",
+    "small_gain_stable",
+    "small_gain_terms",
+    "spectral_rhp_count",
+    "stability_intervals",
+    "undelayed_non_collocated",
+]
