@@ -14,4 +14,40 @@
   its crossing frequency, and the small-gain test of eqs. 20–22.
 - :mod:`~ncs_testbed.margins.structure.paper_bounds`: the paper's closed forms for the undamped
   frame, the small-gain test of eq. 26 and the collocated bound of eqs. 33, 41–42.
+- :mod:`~ncs_testbed.margins.structure.sampled_model`: the loop as it runs, sampled (its timing
+  contract, hold matrices and augmented-state matrix M(μ));
+- :mod:`~ncs_testbed.margins.structure.sampled_margin`: its exact gain margin μ*_h and delay
+  scaling α*_h.
 """
+
+from ncs_testbed.margins.structure.sampled_margin import (
+    SampledDelayScaling,
+    SampledGainMargin,
+    sampled_delay_margin_scaled,
+    sampled_gain_margin,
+)
+from ncs_testbed.margins.structure.sampled_model import (
+    SampledLoop,
+    hold_matrices,
+    initial_state,
+    loop_spectral_radius,
+    plant_matrices,
+    sampled_loop,
+    sampled_loop_matrix,
+    split_delay,
+)
+
+__all__ = [
+    "SampledDelayScaling",
+    "SampledGainMargin",
+    "SampledLoop",
+    "hold_matrices",
+    "initial_state",
+    "loop_spectral_radius",
+    "plant_matrices",
+    "sampled_delay_margin_scaled",
+    "sampled_gain_margin",
+    "sampled_loop",
+    "sampled_loop_matrix",
+    "split_delay",
+]
