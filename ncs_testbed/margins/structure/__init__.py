@@ -19,6 +19,10 @@
 - :mod:`~ncs_testbed.margins.structure.paper_bounds`: the paper's closed forms (small-gain
   tests, eqs. 22, 26, 27, 60; delay limits, eqs. 65–69; gain bounds, eqs. 32, 33, 59, 73) and
   :func:`paper_bound`, the one that applies to a layout.
+- :mod:`~ncs_testbed.margins.structure.sampled_model`: the loop as it runs, sampled (its timing
+  contract, hold matrices and augmented-state matrix M(μ));
+- :mod:`~ncs_testbed.margins.structure.sampled_margin`: its exact gain margin μ*_h and delay
+  scaling α*_h.
 """
 
 from ncs_testbed.margins.structure.characteristic import Characteristic, characteristic
@@ -59,6 +63,22 @@ from ncs_testbed.margins.structure.paper_bounds import (
     undelayed_non_collocated,
 )
 from ncs_testbed.margins.structure.root_locus import LocusCrossing, RootLocus, root_locus
+from ncs_testbed.margins.structure.sampled_margin import (
+    SampledDelayScaling,
+    SampledGainMargin,
+    sampled_delay_margin_scaled,
+    sampled_gain_margin,
+)
+from ncs_testbed.margins.structure.sampled_model import (
+    SampledLoop,
+    hold_matrices,
+    initial_state,
+    loop_spectral_radius,
+    plant_matrices,
+    sampled_loop,
+    sampled_loop_matrix,
+    split_delay,
+)
 from ncs_testbed.margins.structure.spectral import rightmost_roots, spectral_rhp_count
 
 __all__ = [
@@ -76,6 +96,9 @@ __all__ = [
     "Pid",
     "RootLocus",
     "RootOnAxisError",
+    "SampledDelayScaling",
+    "SampledGainMargin",
+    "SampledLoop",
     "ScaledDelayMargin",
     "Sensor",
     "StabilityIntervals",
@@ -87,19 +110,28 @@ __all__ = [
     "collocated_velocity_bound",
     "damped_small_gain_terms",
     "gain_margin",
+    "hold_matrices",
+    "initial_state",
+    "loop_spectral_radius",
     "non_collocated_velocity_bound",
     "paper_bound",
     "parse_sensor",
     "pid_bound_without_delay",
+    "plant_matrices",
     "poles_move_left",
     "rhp_count",
     "rightmost_roots",
     "root_locus",
+    "sampled_delay_margin_scaled",
+    "sampled_gain_margin",
+    "sampled_loop",
+    "sampled_loop_matrix",
     "scaled_delay_margin",
     "small_gain_rates",
     "small_gain_stable",
     "small_gain_terms",
     "spectral_rhp_count",
+    "split_delay",
     "stability_intervals",
     "undelayed_non_collocated",
 ]
