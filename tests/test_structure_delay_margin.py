@@ -250,3 +250,25 @@ def test_bad_input_is_refused_with_a_reason():
     origin = StructureLayout(DAMPED, 4, (Sensor(4, 1.0, 0.01),), Pid(K0=-1.0))
     with pytest.raises(RootOnAxisError, match="s = 0"):
         scaled_delay_margin(origin, mu0)
+
+
+def test_the_interval_about_the_nominal_delays_matches_the_sampled_margins_limit():
+    # Document 001 Ex. 6.2 (force on storey 4, sensor 5, T5 = 0.04 s, velocity feedback) at
+    # μ = 10 on the damped frame: unstable without delay, stable for α in an interval about 1.
+    # Its ends are the h → 0 limits of the sampled α*_h and of its lower end: sampling and hold
+    # add about h/2 of delay, that is h/(2·T5) = 0.0125 of α at h = 1 ms, up to O(h²) (measured
+    # 2e-5 to 4e-5 here); 1e-3 holds that remainder and fails a shift of a tenth of h/2.
+    from ncs_testbed.margins.structure.sampled_margin import sampled_delay_margin_scaled
+
+    layout = StructureLayout(get_frame("udwadia5"), 4, (Sensor(5, 1.0, 0.04),), Pid(0, 1, 0))
+    sdm = scaled_delay_margin(layout, 10.0)
+    lower, upper, eta = sdm.about_nominal()
+    assert lower < 1.0 < upper
+    h = 1e-3
+    sampled = sampled_delay_margin_scaled(layout, 10.0, h)
+    shift = h / (2 * 0.04)
+    assert sampled.alpha_star == pytest.approx(upper - shift, abs=1e-3)
+    assert sampled.alpha_lower == pytest.approx(lower - shift, abs=1e-3)
+    assert sampled.eta == pytest.approx(eta, rel=2e-2)
+    d = sdm.as_dict()
+    assert (d["alpha_lower"], d["alpha_upper"]) == (lower, upper)

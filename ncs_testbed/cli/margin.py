@@ -10,6 +10,8 @@ import numpy as np
 
 from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_loop_options, emit_json, equation_from_args
+from ncs_testbed.cli.margin_structure import run_structure_margin
+from ncs_testbed.cli.structure_options import add_structure_options
 from ncs_testbed.cli.values import bounded
 from ncs_testbed.margins.direct_method import DelayMarginResult, delay_margin
 from ncs_testbed.margins.frequency import frequency_margins
@@ -27,6 +29,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         "margin",
         help="exact delay margin, crossings and stability intervals of the PI loop",
         description="Delay margin of P(s) + Q(s)e^{-sτ} for the motor under PI(D) control.",
+    )
+    p.add_argument(
+        "--system",
+        choices=("motor", "structure"),
+        default="motor",
+        help="motor: document 000's loop (default); structure: document 001's shear frame",
     )
     add_loop_options(p)
     # Bounded: the scan lists every crossing up to τ_max, so its work grows with it.
@@ -51,11 +59,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         help=f"discrete PI form for τ*_h (default {DEFAULT_INTEGRATOR})",
     )
     p.add_argument("--json", action="store_true", help="print one JSON object")
+    add_structure_options(p, loop=False)
+    p.add_argument(
+        "--mu",
+        type=bounded(0.0, 1e6, low_open=True),
+        default=None,
+        help="structure: also count the right-half-plane roots and the scaled-delay margin at "
+        "this gain",
+    )
     p.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     """Compute and print; returns the exit code."""
+    if args.system == "structure":
+        return run_structure_margin(args)
     equation = equation_from_args(args)
     result = delay_margin(equation, tau_max=args.tau_max)
     check = None

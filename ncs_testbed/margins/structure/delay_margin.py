@@ -195,12 +195,32 @@ class ScaledDelayMargin:
         """The delays α*·T_k0 (s) at the margin (inf where α* is inf and T_k0 > 0)."""
         return tuple(self.alpha_star * t if t > 0 else 0.0 for t in self.base_delays)
 
+    def about_nominal(self) -> tuple[float, float, float] | None:
+        """(α_lower, α_upper, η at α_upper) of the stable α-interval that holds α = 1.
+
+        α_upper is how far every delay can be scaled up from the nominal delays before the loop
+        loses stability (``inf`` if it stays stable to ``alpha_max``), α_lower how far down
+        (0 when stable down to no delay); None when the loop is unstable at α = 1. These are the
+        continuous counterparts of the sampled loop's α*_h and its lower end
+        (:func:`ncs_testbed.margins.structure.sampled_margin.sampled_delay_margin_scaled`).
+        """
+        for a, b in self.intervals:
+            if a <= 1.0 <= b:
+                upper = math.inf if b >= self.alpha_max else b
+                eta = next((c.eta for c in self.crossings if c.delay == b), math.nan)
+                return a, upper, eta
+        return None
+
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready fields (no inf or NaN: they become None)."""
+        nominal = self.about_nominal()
         return finite_or_none(
             {
                 "mu": self.mu,
                 "base_delays": list(self.base_delays),
+                "alpha_lower": None if nominal is None else nominal[0],
+                "alpha_upper": None if nominal is None else nominal[1],
+                "eta_upper": None if nominal is None else nominal[2],
                 "alpha_star": self.alpha_star,
                 "eta": self.eta,
                 "delays_star": list(self.delays_star),
