@@ -1,4 +1,4 @@
-"""``ncs-testbed margin --system structure``, in-process: its JSON keys and document 001's values."""
+"""``ncs-testbed margin --system structure`` in-process: its JSON keys, document 001's values."""
 
 from __future__ import annotations
 
