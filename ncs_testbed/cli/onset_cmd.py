@@ -11,6 +11,8 @@ from datetime import datetime
 from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli.onset_structure import add_onset_options, run_structure_onset
+from ncs_testbed.cli.structure_options import add_structure_options
 from ncs_testbed.cli.values import bounded, positive, positive_count
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
@@ -62,6 +64,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
     )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
+    p.add_argument(
+        "--system",
+        choices=("motor", "structure"),
+        default="motor",
+        help="motor: document 000's loop, over the delay (default); structure: document 001's "
+        "shear frame, over the gain μ or the delay scale (lockstep)",
+    )
+    add_structure_options(p, loop=False)
+    p.add_argument(
+        "--mu",
+        type=bounded(0.0, 1e6, low_open=True),
+        default=None,
+        help="structure, --over delay: the fixed gain μ",
+    )
+    add_onset_options(p)
     p.set_defaults(run=run)
 
 
@@ -89,6 +106,8 @@ def settings_from_args(args: argparse.Namespace) -> RunSettings:
 
 def run(args: argparse.Namespace) -> int:
     """Find the onset, write the report, print the comparison."""
+    if args.system == "structure":
+        return run_structure_onset(args)
     settings = settings_from_args(args)
     from ncs_testbed.experiments.report import write_onset_report  # matplotlib only here
 

@@ -184,7 +184,7 @@ def locus_crossings(
         of each pair only).
     """
     g = _vector("mu", mu)
-    z = _roots(roots)
+    z = _roots(roots, gaps=tracked)
     if z.shape[0] != g.size:
         raise ValueError(f"roots has {z.shape[0]} rows for {g.size} gains")
     if g.size > 1 and np.any(np.diff(g) <= 0):
@@ -193,7 +193,9 @@ def locus_crossings(
     found = []
     re = z.real
     for i in range(g.size - 1):
-        for r in np.flatnonzero(np.sign(re[i]) != np.sign(re[i + 1])):
+        # A NaN (a tracked branch outside the computed box) has no sign: no crossing there.
+        both = ~(np.isnan(re[i]) | np.isnan(re[i + 1]))
+        for r in np.flatnonzero(both & (np.sign(re[i]) != np.sign(re[i + 1]))):
             a, b = re[i, r], re[i + 1, r]
             if a == 0 and i > 0:
                 continue  # reached exactly at a gain: counted from the previous interval
@@ -212,6 +214,7 @@ def plot_root_locus(
     observed: Sequence[tuple[float, float]] = (),
     title: str = "",
     xlim: tuple[float, float] | None = None,
+    tracked: bool = False,
 ) -> Path:
     """Closed-loop roots for a range of gains: Re against Im, coloured by μ, crossings marked.
 
@@ -230,6 +233,10 @@ def plot_root_locus(
         Figure title.
     xlim : (float, float), optional
         Real-axis range, 1/s (by default all the roots).
+    tracked : bool
+        Whether the columns already follow the branches (for example
+        :attr:`ncs_testbed.margins.structure.root_locus.RootLocus.roots`, NaN where a branch
+        is outside its box); they are then drawn as given.
 
     Returns
     -------
@@ -239,11 +246,12 @@ def plot_root_locus(
     Raises
     ------
     ValueError
-        If the shapes do not match, the gains do not increase, or a value is not finite.
+        If the shapes do not match, the gains do not increase, or a value is not finite (NaN
+        is allowed when ``tracked``).
     """
     out = _output(path)
     g = _vector("mu", mu)
-    z = track_branches(_roots(roots))
+    z = _roots(roots, gaps=True) if tracked else track_branches(_roots(roots))
     if z.shape[0] != g.size:
         raise ValueError(f"roots has {z.shape[0]} rows for {g.size} gains")
     crossings = locus_crossings(g, z, tracked=True)
@@ -392,9 +400,10 @@ def _vector(name: str, values: Sequence[float]) -> np.ndarray:
     return arr
 
 
-def _roots(roots: np.ndarray) -> np.ndarray:
-    """A finite complex (m, r) array with r ≥ 1 (ValueError otherwise)."""
+def _roots(roots: np.ndarray, *, gaps: bool = False) -> np.ndarray:
+    """A finite complex (m, r) array with r ≥ 1 (ValueError otherwise); NaN allowed if ``gaps``."""
     z = np.asarray(roots, dtype=complex)
-    if z.ndim != 2 or z.size == 0 or not np.all(np.isfinite(z)):
+    ok = np.isfinite(z) | (np.isnan(z.real) & gaps)
+    if z.ndim != 2 or z.size == 0 or not np.all(ok):
         raise ValueError(f"roots must be a finite 2-D (gains × roots) array, got {z.shape}")
     return z
