@@ -72,3 +72,14 @@ def test_the_simulated_gains_of_the_paper_are_stable_and_unstable(
 def test_a_bad_layout_exits_2_with_its_reason(capsys):
     assert main(["margin", "--system", "structure", "--sensor", "9:1:0"]) == 2
     assert "sensor 1 storey 9 is not a storey" in capsys.readouterr().err
+
+
+def test_the_root_locus_is_drawn_from_the_exact_roots(capsys, tmp_path):
+    # Document 001 Fig. 13's layout, undamped: its first crossing is the exact μ* (25.003).
+    png = tmp_path / "locus.png"
+    fig13 = ["--sensor", "2:1:0.025", "--sensor", "4:-1:0.0835", "--sensor", "5:1:0.055"]
+    out = margin(capsys, "--undamped", "--actuator", "3", *fig13, "--root-locus", str(png))
+    assert out["root_locus_file"] == str(png)
+    assert png.stat().st_size > 10_000
+    assert out["gain_margin"]["mu"] == pytest.approx(25.003, abs=5e-4)
+    assert out["paper_bound"] is None  # no closed form covers three delayed sensors

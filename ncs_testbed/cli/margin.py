@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="structure: also count the right-half-plane roots and the scaled-delay margin at "
         "this gain",
     )
+    p.add_argument(
+        "--root-locus",
+        default=None,
+        metavar="PNG",
+        help="structure: also draw the exact root locus, μ from 0 to 100, to this file",
+    )
     p.set_defaults(run=run)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 from typing import Any
 
 from ncs_testbed.cli._common import emit_json
@@ -28,6 +29,7 @@ from ncs_testbed.margins.structure.paper_bounds import (
     poles_move_left,
     small_gain_terms,
 )
+from ncs_testbed.margins.structure.root_locus import root_locus
 from ncs_testbed.margins.structure.sampled_margin import (
     sampled_delay_margin_scaled,
     sampled_gain_margin,
@@ -39,6 +41,7 @@ from shear_frame_sim.model import get_frame
 __all__ = ["run_structure_margin", "structure_layout_from_args"]
 
 MU_MAX = 1000.0  # the largest gain searched for μ* and μ*_h
+LOCUS_MU_MAX = 100.0  # document 001's loci run from μ = 0 to 100
 
 
 def structure_layout_from_args(args: argparse.Namespace) -> StructureLayout:
@@ -121,11 +124,26 @@ def structure_margins(args: argparse.Namespace) -> dict[str, Any]:
 def run_structure_margin(args: argparse.Namespace) -> int:
     """Compute and print; returns the exit code."""
     out = structure_margins(args)
+    if args.root_locus:
+        out["root_locus_file"] = str(_draw_root_locus(args, out))
     if args.json:
         emit_json(out)
     else:
         print(_as_text(out))
     return 0
+
+
+def _draw_root_locus(args: argparse.Namespace, out: dict[str, Any]) -> Path:
+    """The exact root locus, μ from 0 to 100, as a PNG (matplotlib only here)."""
+    from ncs_testbed.experiments.structure_figures import plot_root_locus
+
+    layout = structure_layout_from_args(args)
+    locus = root_locus(layout, mu_max=LOCUS_MU_MAX)
+    sensors = ", ".join(f"{s['storey']}:{s['weight']:g}:{s['delay']:g}" for s in out["sensors"])
+    return plot_root_locus(
+        args.root_locus, locus.mu, locus.roots, tracked=True,
+        title=f"{out['preset']}, force on {out['actuator']}, sensors {sensors}",
+    )  # fmt: skip
 
 
 def _num(v: object, fmt: str = ".6g") -> str:

@@ -7,7 +7,7 @@ within 0.1 % of the exact sampled-data margin μ*_h of the loop as run, and η_o
 its crossing frequency η_h. Lockstep recordings are noise-free, so the joint modal fit resolves
 σ to about 1e-8 1/s and μ_obs lands within about 1e-9 of μ*_h: the tolerances have a wide
 margin, but a command applied one sample late or a delay rounded to the grid moves the onset by
-several % (μ* falls by about 4100 per s of delay here) and fails them. Short runs (2 s) and a
+several % (μ* falls by about 8300 per s of delay here) and fails them. Short runs (2 s) and a
 looser search tolerance keep this in the CI budget; the full runs are in docs/results/structure.
 """
 
