@@ -172,6 +172,8 @@ def _run_wall(
 ) -> tuple[int, int, dict[str, int | None]]:
     """A wall-clock run: wait for the loop and the recorder, then run ``duration`` s."""
     with running_loop(spec, out) as loop:
+        pids = {c.name: c.popen.pid for c in loop.group.children}
+        (out / "processes.json").write_text(json.dumps(pids, indent=2))
         mon = loop.monitor
         started = mon.spin_until(
             lambda: (
