@@ -1,5 +1,7 @@
-"""Faults in the structure loop: a killed node ends the run naming it; a frozen controller
-puts the plant in its safe state (the command watchdog) and ends a wall run naming it.
+"""Faults in the structure loop: a killed node, a frozen controller (the plant's watchdog).
+
+A killed node ends the run naming it; a frozen controller puts the plant in its safe state (the
+command watchdog) and ends a wall run naming it.
 
 The structure nodes are built on the same node shell as the motor loop's: the same liveness
 watch (:mod:`ncs_testbed.liveness`) and the same lockstep protocol, so these cases check that
