@@ -170,3 +170,17 @@ def test_csv_refuses_bad_columns_and_files(tmp_path):
     bad.write_text("", encoding="utf-8")
     with pytest.raises(ValueError, match="no header"):
         read_traces_csv(bad)
+
+
+def test_a_pole_leaving_the_axis_at_zero_gain_is_not_a_crossing():
+    # An undamped frame's open-loop poles sit on the axis at μ = 0 (their real part is rounding,
+    # ±1e-16): moving into either half plane as μ grows is eq. 26's small-gain behaviour. A
+    # later crossing of the same branch is still found.
+    mu = np.array([0.0, 1.0, 2.0, 3.0])
+    left_then_right = np.array([[1e-16 + 10j], [-0.5 + 10j], [-0.1 + 10.1j], [0.3 + 10.2j]])
+    found = locus_crossings(mu, left_then_right)
+    assert len(found) == 1
+    m, eta, direction = found[0]
+    assert m == pytest.approx(2.25)
+    assert direction == 1
+    assert eta == pytest.approx(10.125)

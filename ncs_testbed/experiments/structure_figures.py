@@ -199,6 +199,10 @@ def locus_crossings(
             a, b = re[i, r], re[i + 1, r]
             if a == 0 and i > 0:
                 continue  # reached exactly at a gain: counted from the previous interval
+            if i == 0 and abs(a) <= 1e-9 * max(1.0, abs(z[0, r])):
+                # An open-loop pole on the axis (an undamped frame) leaving it as μ grows from
+                # 0: the small-gain behaviour of eq. 26, not a crossing at a positive gain.
+                continue
             w = a / (a - b)
             eta = (1 - w) * z[i, r].imag + w * z[i + 1, r].imag
             if eta >= 0:
