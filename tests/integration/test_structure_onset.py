@@ -31,7 +31,7 @@ def test_the_gain_onset_of_example_6_1_matches_mu_star_h(tmp_path):
     out = tmp_path / "onset"
     done = subprocess.run(
         [EXE, "onset", "--system", "structure", "--actuator", "4", "--sensor", "4:1:0.018",
-         "--K1", "1", "--duration", "2", "--rtol", "1e-5", "--max-runs", "8", "--no-figures",
+         "--K1", "1", "--duration", "2", "--rtol", "1e-4", "--max-runs", "8", "--no-figures",
          "--json", "--out", str(out)],
         capture_output=True, text=True, timeout=600, check=False,
     )  # fmt: skip
