@@ -29,7 +29,14 @@ from ncs_nodekit.status_names import LOOP_STATUSES, RECORDER
 from ncs_testbed.params_file import ParamsFileError, check_params_file, file_motor
 from pi_controller.law import INTEGRATORS
 
-__all__ = ["LoopSpec", "RelaySpec", "SpecError", "validate_namespace"]
+__all__ = [
+    "LoopSpec",
+    "RelaySpec",
+    "SpecError",
+    "in_namespace_with_owner",
+    "realtime_prefix",
+    "validate_namespace",
+]
 
 # rcl's rules for a namespace: tokens of letters, digits and underscores, none starting with a
 # digit, separated by single slashes (no trailing slash, no substitutions such as ~ or {}).
@@ -73,6 +80,50 @@ def _param(value: Any) -> str:
     if value == "":
         return "''"  # YAML for the empty string; an empty override does not parse
     return str(value)
+
+
+def in_namespace_with_owner(
+    spec: Any, loop: list[tuple[str, str, list[str]]], report_file: Path | None
+) -> list[tuple[str, str, list[str]]]:
+    """The loop's processes under ``spec.ns``, led in lockstep by the time owner that drives them.
+
+    ``spec`` is any run description with ``ns``, ``lockstep``, ``lockstep_observers``,
+    ``duration``, ``lockstep_window`` and ``lockstep_timeout`` (the motor loop's or the
+    structure's); every process of ``loop`` and every observer is a participant.
+    """
+    if spec.ns:
+        loop = [(name, exe, [*args, "-r", f"__ns:={spec.ns}"]) for name, exe, args in loop]
+    if not spec.lockstep:
+        return loop
+    members = [name for name, _, _ in loop] + [o.strip("/") for o in spec.lockstep_observers]
+    names = ",".join(f"'{spec.ns}/{name}'" for name in members)
+    owner = [
+        "-p", f"participants:=[{names}]",
+        "-p", f"duration:={_param(float(spec.duration))}",
+        "-p", f"window:={_param(float(spec.lockstep_window))}",
+        "-p", f"timeout:={_param(float(spec.lockstep_timeout))}",
+    ]  # fmt: skip
+    if report_file is not None:
+        owner += ["-p", f"report_file:={report_file}"]
+    if spec.ns:
+        owner += ["-r", f"__ns:={spec.ns}"]
+    return [("lockstep_clock", "lockstep_clock", owner), *loop]
+
+
+def realtime_prefix(priority: int) -> list[str]:
+    """``chrt -f N`` (SCHED_FIFO priority ``priority``), or [] for 0 (normal scheduling).
+
+    Raises
+    ------
+    SpecError
+        If a priority is asked for and the chrt command is missing.
+    """
+    if priority <= 0:
+        return []
+    chrt = shutil.which("chrt")
+    if chrt is None:
+        raise SpecError("realtime_priority needs the chrt command (util-linux)")
+    return [chrt, "-f", str(priority)]
 
 
 @dataclass
@@ -333,23 +384,7 @@ class LoopSpec:
             ("feedback", "delay_relay", feedback),
             ("feedforward", "delay_relay", feedforward),
         ]
-        if self.ns:
-            loop = [(name, exe, [*args, "-r", f"__ns:={self.ns}"]) for name, exe, args in loop]
-        if not self.lockstep:
-            return loop
-        members = [name for name, _, _ in loop] + [o.strip("/") for o in self.lockstep_observers]
-        names = ",".join(f"'{self.ns}/{name}'" for name in members)
-        owner = [
-            "-p", f"participants:=[{names}]",
-            "-p", f"duration:={p(float(self.duration))}",
-            "-p", f"window:={p(float(self.lockstep_window))}",
-            "-p", f"timeout:={p(float(self.lockstep_timeout))}",
-        ]  # fmt: skip
-        if report_file is not None:
-            owner += ["-p", f"report_file:={report_file}"]
-        if self.ns:
-            owner += ["-r", f"__ns:={self.ns}"]
-        return [("lockstep_clock", "lockstep_clock", owner), *loop]
+        return in_namespace_with_owner(self, loop, report_file)
 
     def realtime_prefix(self) -> list[str]:
         """``chrt -f N``, so that each node and all its threads run under SCHED_FIFO.
@@ -359,12 +394,7 @@ class LoopSpec:
         relays' p99 release error, because the kernel wakes the nodes' threads (executor and
         DDS receive threads) ahead of everything else. It needs root (or CAP_SYS_NICE).
         """
-        if self.realtime_priority <= 0:
-            return []
-        chrt = shutil.which("chrt")
-        if chrt is None:
-            raise SpecError("realtime_priority needs the chrt command (util-linux)")
-        return [chrt, "-f", str(self.realtime_priority)]
+        return realtime_prefix(self.realtime_priority)
 
     def mean_delay(self) -> float:
         """τ_B + τ_F as configured (mean of the delay models), s."""

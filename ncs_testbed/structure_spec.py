@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import re
-import shutil
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -26,7 +25,14 @@ from ncs_testbed.margins.structure.layout import (
     Sensor,
     StructureLayout,
 )
-from ncs_testbed.spec import RelaySpec, SpecError, _param, validate_namespace
+from ncs_testbed.spec import (
+    RelaySpec,
+    SpecError,
+    _param,
+    in_namespace_with_owner,
+    realtime_prefix,
+    validate_namespace,
+)
 from pi_controller.law import INTEGRATORS
 from shear_frame_sim.model import PRESETS, ShearFrameError, get_frame
 from structure_controller.parameters import GAIN_RANGE
@@ -303,29 +309,8 @@ class StructureSpec:
             *relays,
             (FEEDFORWARD, "delay_relay", feedforward),
         ]
-        if self.ns:
-            loop = [(name, exe, [*args, "-r", f"__ns:={self.ns}"]) for name, exe, args in loop]
-        if not self.lockstep:
-            return loop
-        members = [name for name, _, _ in loop] + [o.strip("/") for o in self.lockstep_observers]
-        names = ",".join(f"'{self.ns}/{name}'" for name in members)
-        owner = [
-            "-p", f"participants:=[{names}]",
-            "-p", f"duration:={p(float(self.duration))}",
-            "-p", f"window:={p(float(self.lockstep_window))}",
-            "-p", f"timeout:={p(float(self.lockstep_timeout))}",
-        ]  # fmt: skip
-        if report_file is not None:
-            owner += ["-p", f"report_file:={report_file}"]
-        if self.ns:
-            owner += ["-r", f"__ns:={self.ns}"]
-        return [("lockstep_clock", "lockstep_clock", owner), *loop]
+        return in_namespace_with_owner(self, loop, report_file)
 
     def realtime_prefix(self) -> list[str]:
         """``chrt -f N`` for every node (see :meth:`ncs_testbed.spec.LoopSpec.realtime_prefix`)."""
-        if self.realtime_priority <= 0:
-            return []
-        chrt = shutil.which("chrt")
-        if chrt is None:
-            raise SpecError("realtime_priority needs the chrt command (util-linux)")
-        return [chrt, "-f", str(self.realtime_priority)]
+        return realtime_prefix(self.realtime_priority)

@@ -23,9 +23,9 @@ from ncs_testbed.margins.characteristic import loop_equation
 from ncs_testbed.margins.direct_method import delay_margin
 from ncs_testbed.margins.quasipoly import MarginError
 from ncs_testbed.margins.sampled import sampled_delay_margin
-from ncs_testbed.spec import LoopSpec
+from ncs_testbed.spec import LoopSpec, RelaySpec
 
-__all__ = ["git_commit", "provenance", "run_metadata"]
+__all__ = ["git_commit", "provenance", "relay_metadata", "run_metadata"]
 
 
 def git_commit(path: Path | None = None) -> str | None:
@@ -70,15 +70,7 @@ def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, A
         }
     except MarginError as exc:
         prediction = {"error": str(exc)}
-    relays = {}
-    for name in ("feedback", "feedforward"):
-        relay = getattr(spec, name)
-        relays[name] = {
-            "delay": relay.delay_model_object().describe(),
-            "loss": relay.loss_model_object().describe(),
-            "order": relay.order,
-            "seed": relay.seed,
-        }
+    relays = {name: relay_metadata(getattr(spec, name)) for name in ("feedback", "feedforward")}
     return {
         "motor": {"preset": spec.motor, **dataclasses.asdict(motor)},
         "controller": {
@@ -95,6 +87,16 @@ def run_metadata(spec: LoopSpec, *, time_mode: str | None = None) -> dict[str, A
         else None,
         **provenance(),
         "prediction": prediction,
+    }
+
+
+def relay_metadata(relay: RelaySpec) -> dict[str, Any]:
+    """A relay's delay and loss models (as the node builds them), order policy and seed."""
+    return {
+        "delay": relay.delay_model_object().describe(),
+        "loss": relay.loss_model_object().describe(),
+        "order": relay.order,
+        "seed": relay.seed,
     }
 
 

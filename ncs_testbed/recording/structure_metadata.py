@@ -11,7 +11,7 @@ from typing import Any
 
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.structure.gain_margin import gain_margin
-from ncs_testbed.recording.metadata import provenance
+from ncs_testbed.recording.metadata import provenance, relay_metadata
 from ncs_testbed.structure_spec import FEEDFORWARD, StructureSpec, channel_name
 
 __all__ = ["structure_metadata"]
@@ -34,18 +34,9 @@ def structure_metadata(spec: StructureSpec) -> dict[str, Any]:
         }
     except (ArithmeticError, ValueError) as exc:
         prediction = {"error": str(exc)}
-    relays = {}
     names = [channel_name(k) for k in range(1, len(spec.sensors) + 1)]
-    for name, relay in [
-        *((n, spec.channel_relay(k)) for k, n in enumerate(names, start=1)),
-        (FEEDFORWARD, spec.feedforward),
-    ]:
-        relays[name] = {
-            "delay": relay.delay_model_object().describe(),
-            "loss": relay.loss_model_object().describe(),
-            "order": relay.order,
-            "seed": relay.seed,
-        }
+    relays = {n: relay_metadata(spec.channel_relay(k)) for k, n in enumerate(names, start=1)}
+    relays[FEEDFORWARD] = relay_metadata(spec.feedforward)
     return {
         "system": "structure",
         "frame": {
