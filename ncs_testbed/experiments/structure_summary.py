@@ -46,10 +46,11 @@ def summarize_structure(spec: StructureSpec, mcap: str | Path, start_ns: int = 0
     start_ns : int
         Where the run starts in the recording's time, ns (0 in lockstep).
     """
-    trace = load_structure(mcap, start_ns)
     ns = spec.ns
-    rec = load(Path(mcap), [ns + COMMAND, f"{ns}/diagnostics"])
-    diag = rec.topics.get(f"{ns}/diagnostics")
+    trace = load_structure(mcap, start_ns, ns)
+    # /diagnostics is absolute, as diagnostic_updater publishes it, whatever the namespace.
+    rec = load(Path(mcap), [ns + COMMAND, "/diagnostics"])
+    diag = rec.topics.get("/diagnostics")
     command = rec.topics.get(ns + COMMAND)
     ages = np.zeros(0)
     if command is not None and command.stamp_ns is not None and len(command):

@@ -69,16 +69,20 @@ def _columns(fields: dict[str, np.ndarray], name: str) -> np.ndarray:
     return np.column_stack([v for _, v in cols]).astype(float)
 
 
-def load_structure(path: str | Path, start_ns: int = 0) -> StructureTrace:
+def load_structure(path: str | Path, start_ns: int = 0, namespace: str = "") -> StructureTrace:
     """The structure signals of the recording ``path``, from ``start_ns`` on.
+
+    ``namespace`` is the run's absolute namespace ("" for the root, else ``/NS``): its topics
+    are recorded under it.
 
     Raises
     ------
     RuntimeError
         If the recording holds no storey states.
     """
-    rec = load(Path(path), [STATE, COMMAND, GROUND])
-    state = rec.topics.get(STATE)
+    ns = namespace.rstrip("/")
+    rec = load(Path(path), [ns + STATE, ns + COMMAND, ns + GROUND])
+    state = rec.topics.get(ns + STATE)
     if state is None or len(state) < 2:
         raise RuntimeError(f"{path}: the recording has no structure states")
     stamps = state.stamp_ns if state.stamp_ns is not None else state.log_time_ns
@@ -86,13 +90,13 @@ def load_structure(path: str | Path, start_ns: int = 0) -> StructureTrace:
     t = (stamps[keep] - start_ns) * 1e-9
     x = _columns(state.fields, "position")[keep]
     v = _columns(state.fields, "velocity")[keep]
-    command = rec.topics.get(COMMAND)
+    command = rec.topics.get(ns + COMMAND)
     if command is not None and len(command):
         force_t = (command.log_time_ns - start_ns) * 1e-9
         force = np.asarray(command.fields["effort"], dtype=float)
     else:
         force_t, force = np.zeros(0), np.zeros(0)
-    ground = rec.topics.get(GROUND)
+    ground = rec.topics.get(ns + GROUND)
     if ground is not None and len(ground):
         g_stamps = ground.stamp_ns if ground.stamp_ns is not None else ground.log_time_ns
         ground_t = (g_stamps - start_ns) * 1e-9

@@ -68,3 +68,14 @@ def test_structure_options_without_the_structure_system_are_refused(tmp_path):
     )  # fmt: skip
     assert done.returncode == 2
     assert "need --system structure" in done.stderr
+
+
+def test_a_structure_run_under_a_namespace_reads_its_own_topics(tmp_path):
+    kick = ["--initial-velocity", "0,0,0,0,0.1"]
+    done = _run("--time-mode", "lockstep", "--duration", "0.5", "--namespace", "lab/a", *kick,
+                "--json", "--out", str(tmp_path / "r"))  # fmt: skip
+    assert done.returncode == 0, done.stderr
+    s = json.loads(done.stdout)
+    assert s["samples"] == 501  # /lab/a/structure/state: t = 0 … 0.5 s at 1 kHz
+    assert s["peak_displacement_m"][4] > 0  # the kick of the top storey is in it
+    assert s["nodes"]["channel_1"]["received"] is not None
