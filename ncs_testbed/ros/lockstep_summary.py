@@ -39,14 +39,13 @@ def summarize_lockstep(run: LockstepRun) -> dict[str, Any]:
         report.
     """
     spec = run.spec
-    ns = spec.ns  # the run's topics and node names are under its namespace
-    rec = load(run.mcap, [*(ns + t for t in _LOOP), f"{ns}/diagnostics"])
-    topics = {t[len(ns) :]: v for t, v in rec.topics.items()}
+    ns = spec.ns  # the run's loop topics are under its namespace; /diagnostics is absolute
+    rec = load(run.mcap, [*(ns + t for t in _LOOP), "/diagnostics"])
+    topics = {(t[len(ns) :] if t != "/diagnostics" else t): v for t, v in rec.topics.items()}
     diag = topics.get("/diagnostics")
 
     def last(key: str) -> int | float | None:
         """A node's counter at its last diagnostics (published every diagnostics_period)."""
-        key = ns + key
         if diag is None or key not in diag.fields:
             return None
         values = diag.fields[key][np.isfinite(diag.fields[key])]

@@ -13,6 +13,7 @@ recorded log time of the message with that stamp.
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 import threading
@@ -170,6 +171,10 @@ def test_lockstep_under_a_namespace_end_to_end(tmp_path):
     assert "/diagnostics" in rec.topics
     assert "/testns/diagnostics" not in rec.topics
     assert not any(t.startswith("/testns/_lockstep") or "/_lockstep" in t for t in rec.topics)
+    # The summary reads each relay's counters from that absolute topic.
+    nodes = json.loads(done.stdout)["nodes"]
+    assert nodes["feedback"]["lost"] == 0
+    assert nodes["feedforward"]["dropped_stale"] == 0
 
 
 def test_wall_mode_under_a_namespace(tmp_path):
