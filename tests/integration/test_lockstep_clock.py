@@ -186,7 +186,6 @@ def test_wall_mode_under_a_namespace(tmp_path):
         capture_output=True, text=True, timeout=300, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
-    import json
 
     summary = json.loads(done.stdout)
     assert summary["samples"] > 500  # about 1000 at 1 kHz; the monitor saw the namespaced loop
