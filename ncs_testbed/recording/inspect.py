@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 from typing import Any
 
 import numpy as np
@@ -38,7 +39,11 @@ HOPS = {
     "controller_to_motor": "/motor/command",
 }
 """Hop name → the topic whose log_time − header stamp measures it."""
+STRUCTURE_HOPS = {"controller_to_plant": "/structure/command"}
+"""The structure loop's command hop; each sensor channel adds ``plant_to_controller_channel_k``
+(``/controller/channel_k``) when the recording has it."""
 RELAYS = ("feedback", "feedforward")
+_CHANNEL = re.compile(r"^/controller/(channel_[1-9][0-9]*)$")
 RELAY_KEYS = ("received", "lost", "dropped_overflow", "dropped_stale", "released")
 _DIAGNOSTICS = "/diagnostics"
 
@@ -117,6 +122,26 @@ def _relay(recording: Recording, name: str) -> dict[str, int | float | None] | N
     return out
 
 
+def _channels(recording: Recording) -> list[str]:
+    """The structure loop's sensor channels in the recording (``channel_1``, …), in order."""
+    found = [m.group(1) for t in recording.topics if (m := _CHANNEL.match(t))]
+    return sorted(found, key=lambda c: int(c.split("_")[1]))
+
+
+def _hops(recording: Recording) -> dict[str, str]:
+    """The structure loop's hops for a recording of it, else the motor loop's."""
+    channels = _channels(recording)
+    if not (channels or "/structure/state" in recording.topics):
+        return dict(HOPS)
+    return {**{f"plant_to_controller_{c}": f"/controller/{c}" for c in channels}, **STRUCTURE_HOPS}
+
+
+def _relays(recording: Recording) -> tuple[str, ...]:
+    """The motor loop's relays, or the structure's (its channels and the command relay)."""
+    channels = _channels(recording)
+    return (*channels, "feedforward") if channels else RELAYS
+
+
 def summarize(recording: Recording) -> dict[str, Any]:
     """The inspection of a loaded recording as a JSON-ready dict (see :func:`inspect_recording`)."""
     skipped = recording.skipped
@@ -137,8 +162,8 @@ def summarize(recording: Recording) -> dict[str, Any]:
             name: {k: _decode_value(v) for k, v in values.items()}
             for name, values in recording.metadata.items()
         },
-        "hops": {hop: _hop(recording, topic) for hop, topic in HOPS.items()},
-        "relays": {name: _relay(recording, name) for name in RELAYS},
+        "hops": {hop: _hop(recording, topic) for hop, topic in _hops(recording).items()},
+        "relays": {name: _relay(recording, name) for name in _relays(recording)},
     }
 
 

@@ -135,3 +135,18 @@ def test_every_command_is_the_control_law_of_the_channel_messages_as_they_arrive
     assert len(command) == len(expected)
     np.testing.assert_array_equal(command.fields["effort"], [c.force for c in expected])
     np.testing.assert_array_equal(command.stamp_ns, [c.stamp_ns for c in expected])
+
+
+def test_inspect_shows_each_channels_hop_and_relay(two_runs):
+    from ncs_testbed.recording.inspect import inspect_recording
+
+    runs, _ = two_runs
+    s = inspect_recording(runs[0].mcap)
+    assert list(s["relays"]) == ["channel_1", "channel_2", "channel_3", "feedforward"]
+    assert all(s["relays"][r]["lost"] == 0 for r in s["relays"])
+    for k, sensor in enumerate(FIG13, start=1):
+        hop = s["hops"][f"plant_to_controller_channel_{k}"]
+        # The channel's delay T_k plus the template's uniform jitter in [0, 1.5] ms.
+        assert sensor.delay * 1e3 <= hop["min_ms"] <= hop["max_ms"] <= sensor.delay * 1e3 + 1.5
+    # A command is stamped with the oldest sample it used: channel 2's, 83.5 ms old or more.
+    assert s["hops"]["controller_to_plant"]["median_ms"] >= 83.5
