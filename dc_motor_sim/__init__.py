@@ -7,21 +7,50 @@ load schedule and command watchdog. The rclpy node is :mod:`dc_motor_sim.node`
 (not imported here, so the core stays importable without ROS).
 """
 
-from .discretize import discretize_motor
-from .load import LOAD_SCENARIOS, LoadSchedule, scenario
-from .model import AYASUN_2013, DCMotorParams, MotorParameterError, StateSpace, zoh_discretize
-from .presets import (
-    LAB_MOTOR_TABLE,
-    MOTOR_PRESETS,
-    RECOMMENDED_ALPHA_RANGE,
-    LabMotorNameplate,
-    SeparatelyExcitedMotor,
-    derive_lab_motor,
-    get_lab_motor,
-    get_motor,
-)
-from .simulator import MotorSimulator, Sample
-from .watchdog import CommandWatchdog
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .discretize import discretize_motor
+    from .load import LOAD_SCENARIOS, LoadSchedule, scenario
+    from .model import AYASUN_2013, DCMotorParams, MotorParameterError, StateSpace, zoh_discretize
+    from .presets import (
+        LAB_MOTOR_TABLE,
+        MOTOR_PRESETS,
+        RECOMMENDED_ALPHA_RANGE,
+        LabMotorNameplate,
+        SeparatelyExcitedMotor,
+        derive_lab_motor,
+        get_lab_motor,
+        get_motor,
+    )
+    from .simulator import MotorSimulator, Sample
+    from .watchdog import CommandWatchdog
+
+# Where each public name lives. A submodule is imported on the first use of one of its
+# names, so that importing one submodule (which runs this file) does not import them all.
+_WHERE = {
+    "AYASUN_2013": "model",
+    "CommandWatchdog": "watchdog",
+    "DCMotorParams": "model",
+    "LAB_MOTOR_TABLE": "presets",
+    "LOAD_SCENARIOS": "load",
+    "LabMotorNameplate": "presets",
+    "LoadSchedule": "load",
+    "MOTOR_PRESETS": "presets",
+    "MotorParameterError": "model",
+    "MotorSimulator": "simulator",
+    "RECOMMENDED_ALPHA_RANGE": "presets",
+    "Sample": "simulator",
+    "SeparatelyExcitedMotor": "presets",
+    "StateSpace": "model",
+    "derive_lab_motor": "presets",
+    "discretize_motor": "discretize",
+    "get_lab_motor": "presets",
+    "get_motor": "presets",
+    "scenario": "load",
+    "zoh_discretize": "model",
+}
 
 __all__ = [
     "AYASUN_2013",
@@ -45,3 +74,18 @@ __all__ = [
     "scenario",
     "zoh_discretize",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's submodule on first use (PEP 562)."""
+    try:
+        submodule = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{submodule}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

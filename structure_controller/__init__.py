@@ -17,17 +17,35 @@ its own: the weighted sum, the velocity term, the per-channel anti-windup and th
 Nothing here imports rclpy.
 """
 
-from .law import (
-    DEFAULT_INTEGRATOR,
-    INTEGRATORS,
-    Channel,
-    Command,
-    InvalidSampleError,
-    StampOrderError,
-    StructureConfigError,
-    StructureLaw,
-    check_settings,
-)
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .law import (
+        DEFAULT_INTEGRATOR,
+        INTEGRATORS,
+        Channel,
+        Command,
+        InvalidSampleError,
+        StampOrderError,
+        StructureConfigError,
+        StructureLaw,
+        check_settings,
+    )
+
+# Where each public name lives. A submodule is imported on the first use of one of its
+# names, so that importing one submodule (which runs this file) does not import them all.
+_WHERE = {
+    "Channel": "law",
+    "Command": "law",
+    "DEFAULT_INTEGRATOR": "law",
+    "INTEGRATORS": "law",
+    "InvalidSampleError": "law",
+    "StampOrderError": "law",
+    "StructureConfigError": "law",
+    "StructureLaw": "law",
+    "check_settings": "law",
+}
 
 __all__ = [
     "DEFAULT_INTEGRATOR",
@@ -40,3 +58,18 @@ __all__ = [
     "StructureLaw",
     "check_settings",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import a public name's submodule on first use (PEP 562)."""
+    try:
+        submodule = _WHERE[name]
+    except KeyError:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}") from None
+    value = getattr(import_module(f"{__name__}.{submodule}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *_WHERE})

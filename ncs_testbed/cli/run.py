@@ -24,11 +24,8 @@ from ncs_testbed.cli.run_structure import (
 )
 from ncs_testbed.cli.values import count, finite, positive
 from ncs_testbed.jsonable import finite_or_none
-from ncs_testbed.ros.launcher import NotRespondingError, running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
-from ncs_testbed.ros.monitor import SetpointError
-from ncs_testbed.ros.summary import status_line, summarize
 from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 from ncs_testbed.structure_spec import StructureSpec
 
@@ -292,6 +289,12 @@ def _refuse_structure_options(args: argparse.Namespace) -> None:
 def _run(
     spec: LoopSpec, args: argparse.Namespace, out: Path, show: bool, stop: threading.Event
 ) -> int:
+    # This process joins DDS only in a wall-clock run: rclpy is imported here, not by a
+    # lockstep run (which only supervises its processes).
+    from ncs_testbed.ros.launcher import NotRespondingError, running_loop
+    from ncs_testbed.ros.monitor import SetpointError
+    from ncs_testbed.ros.summary import status_line, summarize
+
     with running_loop(spec, out) as loop:
         pids = {c.name: c.popen.pid for c in loop.group.children}
         (out / "processes.json").write_text(json.dumps(pids, indent=2))

@@ -26,7 +26,6 @@ from ncs_testbed.cli.structure_options import (
 from ncs_testbed.cli.values import count, finite, nonnegative
 from ncs_testbed.experiments.structure_summary import summarize_structure
 from ncs_testbed.jsonable import finite_or_none
-from ncs_testbed.ros.launcher import NotRespondingError, running_loop
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.spec import RelaySpec, SpecError
 from ncs_testbed.structure_spec import StructureSpec
@@ -171,6 +170,9 @@ def _run_wall(
     spec: StructureSpec, args: argparse.Namespace, out: Path, stop: threading.Event
 ) -> tuple[int, int, dict[str, int | None]]:
     """A wall-clock run: wait for the loop and the recorder, then run ``duration`` s."""
+    # This process joins DDS only here (see run._run).
+    from ncs_testbed.ros.launcher import NotRespondingError, running_loop
+
     with running_loop(spec, out) as loop:
         pids = {c.name: c.popen.pid for c in loop.group.children}
         (out / "processes.json").write_text(json.dumps(pids, indent=2))

@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ncs_nodekit.status_names import FEEDBACK, FEEDFORWARD, LOOP_STATUSES, MOTOR
 from ncs_testbed.experiments.response import summary_figures
-from ncs_testbed.ros.monitor import LoopMonitor
 from ncs_testbed.spec import LoopSpec
+
+if TYPE_CHECKING:  # the lockstep summary uses this module without a monitor (nor rclpy)
+    from ncs_testbed.ros.monitor import LoopMonitor
 
 __all__ = ["response_figures", "status_line", "summarize"]
 
