@@ -184,9 +184,7 @@ def ready_seconds(repeat: int) -> dict[str, list[float]]:
                         raise RuntimeError(f"{exe} not ready in {_READY_TIMEOUT_S:g} s")
                     results.setdefault(exe, []).append(t - t0)
                     # The owner's grant publisher must have left the graph before the next one.
-                    listener.wait(
-                        lambda: None if listener.owner_up() else time.perf_counter(), 5.0
-                    )
+                    listener.wait(lambda: None if listener.owner_up() else time.perf_counter(), 5.0)
         finally:
             listener.close()
     return results
