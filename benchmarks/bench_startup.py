@@ -9,7 +9,9 @@ Per executable this prints, as the median of ``--repeat`` fresh processes:
 - ready: the wall time from spawning the installed executable, with the arguments a lockstep
   run gives it, until it is up on DDS: its first lockstep hello arrives (a participant), or its
   grant publisher is discovered (the time owner). Nothing else runs in that domain but this
-  script's own listener, started beforehand, so the figure is one node's start-up alone.
+  script's own listener, started beforehand, so the figure is one node's start-up alone. Its
+  worst case (max) shows discovery: a node that misses the others' first announcements waits
+  for their next periodic one (the Fast DDS profile's ``leaseAnnouncement``).
 
 and the wall time of ``ncs-testbed --help`` and ``ncs-testbed run --help`` (the command line's
 own start-up, paid again by every ``ncs-testbed`` invocation).
@@ -198,12 +200,12 @@ def main() -> int:
     med = statistics.median
     ready = {} if a.skip_ready else ready_seconds(a.repeat)
     print(f"start-up, median of {a.repeat} fresh processes (s)")
-    print(f"{'executable':<22}{'import':>8}{'process':>9}{'ready':>8}")
+    print(f"{'executable':<22}{'import':>8}{'process':>9}{'ready':>8}{'max':>7}")
     for exe, module in EXECUTABLES:
         samples = [import_seconds(module) for _ in range(a.repeat)]
         imp = med(s[0] for s in samples)
         proc = med(s[1] for s in samples)
-        r = f"{med(ready[exe]):8.3f}" if exe in ready else f"{'-':>8}"
+        r = f"{med(ready[exe]):8.3f}{max(ready[exe]):7.3f}" if exe in ready else f"{'-':>8}"
         print(f"{exe:<22}{imp:8.3f}{proc:9.3f}{r}")
     for argv in (["--help"], ["run", "--help"]):
         t = med(cli_seconds(*argv) for _ in range(a.repeat))

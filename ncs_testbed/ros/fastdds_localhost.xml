@@ -33,6 +33,16 @@
           <transport_id>loopback_udp</transport_id>
         </userTransports>
         <builtin>
+          <!-- A participant that starts after another has sent its initial announcements
+               learns of it only from its next periodic one (3 s by default): with the nodes
+               of a lockstep run starting over a second or two, that left runs waiting up to
+               3 s for discovery. Every 0.3 s bounds the wait; a participant announcement is
+               one small datagram to each probed port of 127.0.0.1. -->
+          <discovery_config>
+            <leaseAnnouncement>
+              <nanosec>300000000</nanosec>
+            </leaseAnnouncement>
+          </discovery_config>
           <!-- A unicast metatraffic locator and no multicast one: announcements go only to
                the initial peers. -->
           <metatrafficUnicastLocatorList>
