@@ -9,11 +9,13 @@ announced. :class:`InputStream` pairs them and says up to when the topic is comp
 
 from __future__ import annotations
 
-import heapq
+import operator
 from collections import deque
 from collections.abc import Iterable
 
 __all__ = ["InputStream", "LockstepError", "merge_ready"]
+
+_TIME_AND_INDEX = operator.itemgetter(0, 1)
 
 
 class LockstepError(RuntimeError):
@@ -112,11 +114,17 @@ def merge_ready(
         Ordered by time, then by the stream's position in ``streams`` (ties between topics are
         broken the same way in every run).
     """
-    parts = []
+    out: list[tuple[int, int, str, object]] = []
+    runs = 0
     for index, stream in enumerate(streams):
         ready = stream.pop_before(bound_ns)
         if ready:
-            parts.append([(t, index, stream.topic, m) for t, m in ready])
-    if len(parts) == 1:
-        return parts[0]
-    return list(heapq.merge(*parts, key=lambda item: (item[0], item[1])))
+            topic = stream.topic
+            out += [(t, index, topic, m) for t, m in ready]
+            runs += 1
+    if runs > 1:
+        # A stable sort of the concatenated runs (each already in time order, the runs in
+        # stream order) is the merge by (time, stream index), with ties inside one stream in
+        # arrival order; timsort merges presorted runs in C.
+        out.sort(key=_TIME_AND_INDEX)
+    return out

@@ -390,3 +390,36 @@ def test_time_bound_closes_chunks(tmp_path):
     assert read_report(path).messages == 2500
     bag.finish()
     assert read_report(path).complete
+
+
+def test_message_appender_writes_the_bytes_mcap_writes(tmp_path, monkeypatch):
+    """The writer's own message path and mcap's ``Writer.add_message`` give the same file.
+
+    Several channels, out-of-order log times, a bytearray payload, chunks closed by size and
+    by a flush: every byte (records, indexes, statistics, CRCs) must agree.
+    """
+    import ncs_testbed.recording.writer as writer_module
+
+    def record(path, *, fast):
+        if not fast:
+            monkeypatch.setattr(writer_module._MessageAppender, "bind", lambda *_: None)
+        bag = BagWriter(path, chunk_size=700, max_chunk_interval_ns=None, max_chunk_age_s=None)
+        assert (bag._append is not None) is fast
+        chs = [bag.add_channel(f"/t{k}", "std_msgs/msg/Float64") for k in range(3)]
+        for i in range(300):
+            data = serialize_message(Float64(data=i * 0.5))
+            log = 1_000_000 * i + (5_000 if i % 7 == 3 else 0) - (9_000 if i % 11 == 5 else 0)
+            bag.write(chs[i % 3], bytearray(data) if i % 5 == 0 else data, log, 2 * log + i)
+            if i == 150:
+                bag.flush()
+        bag.finish()
+        monkeypatch.undo()
+        return path.read_bytes()
+
+    (tmp_path / "fast").mkdir()
+    (tmp_path / "slow").mkdir()
+    # One file name: the rosbag2 metadata record names the file.
+    fast = record(tmp_path / "fast" / "run.mcap", fast=True)
+    slow = record(tmp_path / "slow" / "run.mcap", fast=False)
+    assert len(fast) > 5000
+    assert fast == slow

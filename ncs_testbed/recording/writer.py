@@ -32,6 +32,7 @@ import contextlib
 import errno
 import operator
 import os
+import struct
 import time
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
@@ -39,7 +40,8 @@ from typing import Any
 
 import yaml
 from mcap.data_stream import RecordBuilder
-from mcap.records import DataEnd, Footer
+from mcap.opcode import Opcode
+from mcap.records import DataEnd, Footer, MessageIndex
 from mcap.writer import LIBRARY_IDENTIFIER, MCAP0_MAGIC, CompressionType
 from mcap.writer import Writer as McapWriter
 
@@ -104,6 +106,70 @@ class _CountingFile:
         self._file.close()
 
 
+# A Message record's head: opcode, record length, channel id, sequence, log and publish time.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIELDS = _MESSAGE_HEAD.size - 9  # the record length counts what follows opcode+length
+
+
+class _MessageAppender:
+    """mcap's ``Writer.add_message`` for a chunked writer, without its per-message objects.
+
+    mcap's own call builds a ``Message`` dataclass and writes its six fields through six
+    ``struct.pack`` calls and two seeks, about 40 % of the recorder's CPU per message at
+    1 kHz. This appends the same bytes (one packed head, then the data) to the chunk in
+    progress and keeps the same statistics and message index, so the file is byte for byte
+    the one mcap writes (``tests/test_recording_writer.py`` compares them). It works on the
+    writer's private state, of the mcap version pinned in requirements.txt:
+    :meth:`bind` returns None when that state is not there, and the writer then uses mcap's
+    public call.
+    """
+
+    def __init__(self, mcap: McapWriter, chunk_size: int) -> None:
+        self._stats = mcap._Writer__statistics  # type: ignore[attr-defined]
+        self._chunk = mcap._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._finalize = mcap._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
+        self._chunk_size = chunk_size
+        if self._chunk is None:
+            raise AttributeError("an unchunked mcap writer")
+        self._chunk.record_writer._buffer  # noqa: B018 - the chunk's buffer must be there too
+
+    @classmethod
+    def bind(cls, mcap: McapWriter, chunk_size: int) -> _MessageAppender | None:
+        """The appender of ``mcap``, or None where its internals are not the expected ones."""
+        try:
+            return cls(mcap, chunk_size)
+        except AttributeError:
+            return None
+
+    def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int, seq: int) -> None:
+        """What ``Writer.add_message(channel_id, log_time, data, publish_time, seq)`` does."""
+        stats = self._stats
+        if stats.message_count == 0 or log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        chunk = self._chunk
+        if chunk.num_messages == 0 or log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if index is None:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id, [])
+        buffer = chunk.record_writer._buffer  # replaced by a new one whenever a chunk ends
+        offset = buffer.tell()
+        index.records.append((log_time, offset))
+        chunk.num_messages += 1
+        size = _MESSAGE_FIELDS + len(data)
+        head = _MESSAGE_HEAD.pack(Opcode.MESSAGE, size, channel_id, seq, log_time, publish_time)
+        buffer.write(head)
+        buffer.write(data)
+        if offset + 9 + size > self._chunk_size:  # 9: the opcode and the record length
+            self._finalize()
+
+
 class _Dumper(yaml.SafeDumper):
     """Indent sequences under their key, as yaml-cpp's block emitter does."""
 
@@ -116,6 +182,9 @@ def bag_metadata_yaml(metadata: Mapping[str, Any]) -> str:
     return yaml.dump(
         dict(metadata), Dumper=_Dumper, sort_keys=False, default_flow_style=False, width=1 << 16
     )
+
+
+_TIME_END = 2**64
 
 
 def _time(name: str, value: Any) -> int:
@@ -221,6 +290,7 @@ class BagWriter:
         self._kept_counts: dict[int, int] = {}
         self._failure: OSError | None = None
         self._dropped = 0
+        self._append = _MessageAppender.bind(self._mcap, chunk_size)
 
     # -- properties -------------------------------------------------------------------------
 
@@ -403,8 +473,17 @@ class BagWriter:
                 f"{self._channels[channel_id]['topic']}: message data must be bytes, "
                 f"got {type(data).__name__}"
             )
-        log_ns = _time("log_time_ns", log_time_ns)
-        pub_ns = log_ns if publish_time_ns is None else _time("publish_time_ns", publish_time_ns)
+        # Plain ints in range (every message of a recording) skip _time's checks.
+        if type(log_time_ns) is int and 0 <= log_time_ns < _TIME_END:
+            log_ns = log_time_ns
+        else:
+            log_ns = _time("log_time_ns", log_time_ns)
+        if publish_time_ns is None:
+            pub_ns = log_ns
+        elif type(publish_time_ns) is int and 0 <= publish_time_ns < _TIME_END:
+            pub_ns = publish_time_ns
+        else:
+            pub_ns = _time("publish_time_ns", publish_time_ns)
         if self._chunk_start_ns is None:
             self._chunk_start_ns = log_ns
             self._chunk_opened = time.monotonic()
@@ -412,12 +491,19 @@ class BagWriter:
         # Counted first: if writing the chunk fails, this message is among the dropped.
         self._counts[channel_id] += 1
         try:  # not self._writing(): a context manager costs a µs per message
-            self._mcap.add_message(channel_id, log_ns, bytes(data), pub_ns, sequence=sequence)
+            if self._append is not None:
+                self._append.add(channel_id, log_ns, data, pub_ns, sequence)
+            else:
+                self._mcap.add_message(channel_id, log_ns, bytes(data), pub_ns, sequence=sequence)
         except OSError as exc:
             self._fail(exc)
             raise
-        self._first_ns = log_ns if self._first_ns is None else min(self._first_ns, log_ns)
-        self._last_ns = log_ns if self._last_ns is None else max(self._last_ns, log_ns)
+        if self._first_ns is None:
+            self._first_ns = self._last_ns = log_ns
+        elif log_ns < self._first_ns:
+            self._first_ns = log_ns
+        elif log_ns > self._last_ns:
+            self._last_ns = log_ns
         if self._file.count != self._written:
             # The message filled the chunk and mcap wrote it out.
             self._chunk_written()
