@@ -26,6 +26,7 @@ trips: voltage 0, held, until ``reset_trip`` is set true.
 from __future__ import annotations
 
 import math
+from array import array
 from collections import deque
 
 import numpy as np
@@ -100,6 +101,7 @@ class DCMotorNode(Node):
         # (the recorder, under load) is caught up from it instead of losing samples.
         qos = LOCKSTEP_QOS if self._lockstep else 100
         self._pub = self.create_publisher(JointState, "motor/state", qos)
+        self._state_msg = JointState(name=["motor"])
         self._command_input = CheckedInput(
             self,
             JointState,
@@ -278,12 +280,14 @@ class DCMotorNode(Node):
                 f"|ω| exceeded omega_trip = {self._sim.omega_trip:g} rad/s: tripped, voltage held "
                 "at 0 until reset_trip is set"
             )
-        msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(now, 1_000_000_000)
-        msg.name = ["motor"]
-        msg.position = [sample.position]
-        msg.velocity = [sample.velocity]
-        msg.effort = [sample.current]
+        # One message, reused (publish() serializes at once); arrays skip the generated
+        # setters' per-element checks of lists.
+        msg = self._state_msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(now, 1_000_000_000)
+        msg.position = array("d", (sample.position,))
+        msg.velocity = array("d", (sample.velocity,))
+        msg.effort = array("d", (sample.current,))
         self._pub.publish(msg)
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._state_topic, now)

@@ -29,6 +29,7 @@ lockstep protocol (:mod:`ncs_lockstep.participant`); the command is sent at that
 from __future__ import annotations
 
 import math
+from array import array
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -95,6 +96,7 @@ class PIControllerNode(Node):
         # losing samples, and every lost measurement would change one integral increment.
         qos_out, qos_in = (LOCKSTEP_QOS, LOCKSTEP_QOS) if self._lockstep else (100, 100)
         self._pub = self.create_publisher(JointState, "controller/command", qos_out)
+        self._command_msg = JointState(name=["motor"])
         self._measurement_input = CheckedInput(
             self, JointState, "controller/measurement", self._on_measurement, qos_in
         )
@@ -260,10 +262,11 @@ class PIControllerNode(Node):
         if not math.isfinite(u):  # defensive: the law never returns one, the motor must not see it
             self._invalid += 1
             return
-        cmd = JointState()
+        # One message, reused (publish() serializes at once); an array effort skips the
+        # generated setter's per-element checks of a list.
+        cmd = self._command_msg
         cmd.header.stamp = stamp
-        cmd.name = ["motor"]
-        cmd.effort = [u]
+        cmd.effort = array("d", (u,))
         self._pub.publish(cmd)
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._command_topic, self._lockstep_party.now_ns)

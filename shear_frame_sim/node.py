@@ -34,6 +34,7 @@ watchdog; each loss counts once and is logged), and when a storey's |x| exceeds
 
 from __future__ import annotations
 
+from array import array
 from collections import deque
 
 import numpy as np
@@ -119,6 +120,9 @@ class ShearFrameNode(Node):
             v0=check_initial(self._array("initial_velocity"), n, "initial_velocity"),
         )
         self._names = [f"storey_{i + 1}" for i in range(n)]
+        self._state_msg = JointState(name=self._names)
+        self._ground_msg = AccelStamped()
+        self._no_effort = array("d", [0.0] * n)
         self._actuator_name = self._names[self._actuator - 1]
         self._watchdog = CommandWatchdog(
             float(self.get_parameter("command_timeout").value), start_ns=now
@@ -318,16 +322,20 @@ class ShearFrameNode(Node):
         position = sample.position.tolist()
         self._peak_displacement = max(self._peak_displacement, max(map(abs, position)))
         sec, nanosec = divmod(now, 1_000_000_000)
-        msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
-        msg.name = self._names
-        msg.position = position
-        msg.velocity = sample.velocity.tolist()
-        effort = [0.0] * len(position)
+        # The two messages are reused: publish() serializes at once, and assigning arrays
+        # ("d", float64) skips the generated setters' per-element checks of lists (about
+        # 25 µs a sample). The names are set once, in __init__.
+        msg = self._state_msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
+        msg.position = array("d", position)
+        msg.velocity = array("d", sample.velocity.tolist())
+        effort = array("d", self._no_effort)
         effort[self._actuator - 1] = sample.force
         msg.effort = effort
-        ground = AccelStamped()
-        ground.header.stamp.sec, ground.header.stamp.nanosec = sec, nanosec
+        ground = self._ground_msg
+        stamp = ground.header.stamp
+        stamp.sec, stamp.nanosec = sec, nanosec
         ground.accel.linear.x = sample.ground_accel
         self._state_pub.publish(msg)
         self._ground_pub.publish(ground)

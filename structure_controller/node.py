@@ -33,6 +33,7 @@ sent at its input's instant.
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, fields
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
@@ -134,6 +135,7 @@ class StructureControllerNode(Node):
         )
         self._storey_names = [storey_name(c.storey) for c in channels]
         self._actuator_name = storey_name(p["actuator_storey"])
+        self._command_msg = JointState(name=[self._actuator_name])
         self._position_limit, self._velocity_limit = p["position_limit"], p["velocity_limit"]
         self._counts = [_Counts() for _ in channels]
         self._commands = 0
@@ -262,10 +264,12 @@ class StructureControllerNode(Node):
         self._publish(command)
 
     def _publish(self, command: Command) -> None:
-        msg = JointState()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(command.stamp_ns, 1_000_000_000)
-        msg.name = [self._actuator_name]
-        msg.effort = [command.force]
+        # One message, reused (publish() serializes at once); an array effort skips the
+        # generated setter's per-element checks of a list.
+        msg = self._command_msg
+        stamp = msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(command.stamp_ns, 1_000_000_000)
+        msg.effort = array("d", (command.force,))
         self._pub.publish(msg)
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._command_topic, self._lockstep_party.now_ns)
