@@ -65,7 +65,6 @@ def rtf_runs(rate: float, duration: float, repeats: int) -> dict[str, object]:
 def one_onset() -> dict[str, object]:
     """μ_obs of Ex. 6.1 at T4 = 0.018 s and the wall time of the search."""
     from ncs_testbed.experiments.structure_onset import find_structure_onset
-
     from ncs_testbed.experiments.structure_runner import StructureRunSettings
 
     with tempfile.TemporaryDirectory() as tmp:
