@@ -209,6 +209,11 @@ class StructureSpec:
         return self.time_mode == "lockstep"
 
     @property
+    def channels(self) -> tuple[str, ...]:
+        """The node names of the sensor channels' relays, ``channel_1`` … in sensor order."""
+        return tuple(channel_name(k) for k in range(1, len(self.sensors) + 1))
+
+    @property
     def monitor_topics(self) -> tuple[str, str]:
         """The plant's state and command topics, as a live monitor watches them."""
         return ("structure/state", "structure/command")
@@ -216,7 +221,7 @@ class StructureSpec:
     @property
     def statuses(self) -> tuple[str, ...]:
         """The diagnostic statuses the run's nodes publish (the recorder's when recording)."""
-        relays = [channel_name(k) for k in range(1, len(self.sensors) + 1)] + [FEEDFORWARD]
+        relays = [*self.channels, FEEDFORWARD]
         names = (
             status_name(PLANT, "structure"),
             status_name(CONTROLLER, "controller"),

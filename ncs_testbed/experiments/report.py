@@ -10,14 +10,14 @@ from ncs_testbed.experiments.figures import plot_quality, plot_sigma, plot_three
 from ncs_testbed.experiments.onset import OnsetResult
 from ncs_testbed.jsonable import finite_or_none
 
-__all__ = ["write_onset_report"]
+__all__ = ["pct", "write_onset_report"]
 
 
 def _ms(v: float | None, digits: int = 4) -> str:
     return "n/a" if v is None or not math.isfinite(v) else f"{v * 1e3:.{digits}f} ms"
 
 
-def _pct(v: float | None) -> str:
+def pct(v: float | None) -> str:
     """A relative difference in %, in e-notation when it is below 0.001 %."""
     if v is None or not math.isfinite(v):
         return "n/a"
@@ -88,12 +88,12 @@ def _markdown(result: OnsetResult, d: dict, files: dict[str, Path]) -> str:
         "|---|---|---|",
         f"| observed onset τ_obs | {_ms(d['tau_observed'], 6)} | |",
         f"| continuous margin τ* (document 000, direct method) | {_ms(d['tau_star'], 6)} | "
-        f"{_pct(d['rel_diff_tau_star'])} |",
+        f"{pct(d['rel_diff_tau_star'])} |",
         f"| sampled-data margin τ*_h (this loop as run) | {_ms(d['tau_star_sampled'], 6)} | "
-        f"{_pct(d['rel_diff_tau_star_sampled'])} |",
+        f"{pct(d['rel_diff_tau_star_sampled'])} |",
         f"| observed frequency ω_obs | {d['omega_observed']:.4f} rad/s | |",
         f"| crossing frequency ω_c (continuous) | {d['omega_c']:.4f} rad/s | "
-        f"{_pct(d['rel_diff_omega_c'])} |",
+        f"{pct(d['rel_diff_omega_c'])} |",
         f"| crossing frequency ω_h (sampled) | {d['omega_sampled']:.4f} rad/s | |",
     ]
     if s.time_mode == "wall":
@@ -101,7 +101,7 @@ def _markdown(result: OnsetResult, d: dict, files: dict[str, Path]) -> str:
             f"| middleware latency (median command age − configured delay) | "
             f"{_ms(d.get('latency_extra_s'), 3)} | |",
             f"| τ_obs + latency vs τ*_h | {_ms(d.get('tau_observed_plus_latency'), 6)} | "
-            f"{_pct(d.get('rel_diff_tau_plus_latency_sampled'))} |",
+            f"{pct(d.get('rel_diff_tau_plus_latency_sampled'))} |",
         ]
     lines += [
         "",

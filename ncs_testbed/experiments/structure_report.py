@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ncs_testbed.experiments.report import pct
 from ncs_testbed.experiments.structure_figures import (
     plot_control_force,
     plot_root_locus,
@@ -40,12 +41,6 @@ LOCUS_MU_MAX = 100.0  # document 001's loci run from μ = 0 to 100
 def default_figure_gains(mu_obs: float) -> tuple[float, float, float]:
     """μ = 0, a stable μ (half the onset) and an unstable one (20 % above it), rounded."""
     return (0.0, float(round(0.5 * mu_obs)), float(round(1.2 * mu_obs)))
-
-
-def _pct(v: float | None) -> str:
-    if v is None or not math.isfinite(v):
-        return "n/a"
-    return f"{v * 100:+.1e} %" if abs(v) < 1e-5 else f"{v * 100:+.4f} %"
 
 
 def _num(v: Any, fmt: str = ".9g") -> str:
@@ -175,19 +170,19 @@ def _markdown(
         "|---|---|---|",
         f"| {what}_obs (observed, {len(result.runs)} runs) | {_num(result.value)} | |",
         f"| {what}\\*_h (sampled, exact) | {_num(p.get(key + '_sampled'))} | "
-        f"{_pct(rel.get(key + '_sampled'))} |",
-        f"| {what}\\* (continuous, exact) | {_num(p.get(key))} | {_pct(rel.get(key))} |",
+        f"{pct(rel.get(key + '_sampled'))} |",
+        f"| {what}\\* (continuous, exact) | {_num(p.get(key))} | {pct(rel.get(key))} |",
     ]
     if result.over == "mu":
         label = p.get("paper_bound_label") or "none applies"
         lines.append(
             f"| paper's closed form ({label}) | {_num(p.get('paper_bound'))} | "
-            f"{_pct(rel.get('paper_bound'))} |"
+            f"{pct(rel.get('paper_bound'))} |"
         )
     lines += [
         f"| η_obs, rad/s | {_num(result.omega)} | |",
-        f"| η_h (sampled) | {_num(p.get('eta_sampled'))} | {_pct(orel.get('eta_sampled'))} |",
-        f"| η (continuous) | {_num(p.get('eta'))} | {_pct(orel.get('eta'))} |",
+        f"| η_h (sampled) | {_num(p.get('eta_sampled'))} | {pct(orel.get('eta_sampled'))} |",
+        f"| η (continuous) | {_num(p.get('eta'))} | {pct(orel.get('eta'))} |",
         "",
         f"Search: {len(result.runs)} lockstep runs in {result.wall_time_s:.1f} s of wall time; "
         "σ of the crossing mode by run in `runs.csv`, everything in `onset.json`.",

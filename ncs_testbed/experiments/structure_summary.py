@@ -16,7 +16,7 @@ import numpy as np
 from ncs_nodekit.status_names import status_name
 from ncs_testbed.experiments.structure_trace import COMMAND, load_structure
 from ncs_testbed.recording.arrays import load
-from ncs_testbed.structure_spec import CONTROLLER, FEEDFORWARD, PLANT, StructureSpec, channel_name
+from ncs_testbed.structure_spec import CONTROLLER, FEEDFORWARD, PLANT, StructureSpec
 
 __all__ = ["summarize_structure"]
 
@@ -63,7 +63,6 @@ def summarize_structure(spec: StructureSpec, mcap: str | Path, start_ns: int = 0
         name = status_name(node, task)
         return {k: _last(diag, f"{name}/{k}") for k in keys}
 
-    channels = [channel_name(k) for k in range(1, len(spec.sensors) + 1)]
     return {
         "system": "structure",
         "preset": spec.preset,
@@ -85,6 +84,6 @@ def summarize_structure(spec: StructureSpec, mcap: str | Path, start_ns: int = 0
         "nodes": {
             PLANT: counters(PLANT, "structure", _PLANT_KEYS),
             CONTROLLER: counters(CONTROLLER, "controller", _CONTROLLER_KEYS),
-            **{r: counters(r, "relay", _RELAY_KEYS) for r in [*channels, FEEDFORWARD]},
+            **{r: counters(r, "relay", _RELAY_KEYS) for r in [*spec.channels, FEEDFORWARD]},
         },
     }

@@ -12,7 +12,7 @@ from typing import Any
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.structure.gain_margin import gain_margin
 from ncs_testbed.recording.metadata import provenance, relay_metadata
-from ncs_testbed.structure_spec import FEEDFORWARD, StructureSpec, channel_name
+from ncs_testbed.structure_spec import FEEDFORWARD, StructureSpec
 
 __all__ = ["structure_metadata"]
 
@@ -34,8 +34,7 @@ def structure_metadata(spec: StructureSpec) -> dict[str, Any]:
         }
     except (ArithmeticError, ValueError) as exc:
         prediction = {"error": str(exc)}
-    names = [channel_name(k) for k in range(1, len(spec.sensors) + 1)]
-    relays = {n: relay_metadata(spec.channel_relay(k)) for k, n in enumerate(names, start=1)}
+    relays = {n: relay_metadata(spec.channel_relay(k)) for k, n in enumerate(spec.channels, 1)}
     relays[FEEDFORWARD] = relay_metadata(spec.feedforward)
     return {
         "system": "structure",
