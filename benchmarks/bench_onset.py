@@ -2,7 +2,9 @@
 
 ``one``: ``ncs-testbed onset`` for the default loop (Kp = 0.3, Ki = 1.0, lockstep, h = 1 ms),
 ``--repeats`` times, with the figures' extra runs (the main job) and without them (the search
-alone). Target: ≤ 60 s for one onset; the main job, figures included, ≤ 2 min.
+alone), its loop's processes reused between runs (the default) and, with ``--fresh``, also
+started for every run (``--fresh-processes``). Targets: the search alone ≤ 12 s; the main job,
+figures included, ≤ 20 s.
 
 ``grid``: ``ncs-testbed sweep --grid paper`` (150 points, 2 workers by default), timed. Target:
 ≤ 45 min on 2 cores. It takes that long: run it on its own (``--grid``).
@@ -25,13 +27,14 @@ import time
 from pathlib import Path
 
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
-ONE_TARGET_S = 60.0
-MAIN_JOB_TARGET_S = 120.0
+ONE_TARGET_S = 12.0
+MAIN_JOB_TARGET_S = 20.0
 GRID_TARGET_MIN = 45.0
 
 
-def _onset(out: Path, figures: bool) -> tuple[float, dict]:
+def _onset(out: Path, figures: bool, fresh: bool) -> tuple[float, dict]:
     argv = [EXE, "onset", "--json", "--out", str(out)] + ([] if figures else ["--no-figures"])
+    argv += ["--fresh-processes"] if fresh else []
     t0 = time.monotonic()
     done = subprocess.run(argv, capture_output=True, text=True, check=False)
     wall = time.monotonic() - t0
@@ -40,23 +43,29 @@ def _onset(out: Path, figures: bool) -> tuple[float, dict]:
     return wall, json.loads(done.stdout)
 
 
-def bench_one(repeats: int, base: Path) -> None:
+def bench_one(repeats: int, base: Path, fresh_too: bool) -> None:
     """Print the wall time of the search alone and of the main job."""
     print("# one onset, Kp = 0.3, Ki = 1.0, lockstep, h = 1 ms (wall s, median of repeats)")
-    print(f"{'case':28s} {'wall s':>8s} {'min':>7s} {'max':>7s} {'runs':>5s} {'|Δτ|/τ*_h':>11s}")
-    cases = (
-        (False, "search only", ONE_TARGET_S),
-        (True, "main job (figures, report)", MAIN_JOB_TARGET_S),
-    )
-    for figures, name, target in cases:
+    print(f"{'case':40s} {'wall s':>8s} {'min':>7s} {'max':>7s} {'runs':>5s} {'|Δτ|/τ*_h':>11s}")
+    cases = [
+        (False, False, "search only", ONE_TARGET_S),
+        (True, False, "main job (figures, report)", MAIN_JOB_TARGET_S),
+    ]
+    if fresh_too:
+        cases += [
+            (False, True, "search only, fresh processes", ONE_TARGET_S),
+            (True, True, "main job, fresh processes", MAIN_JOB_TARGET_S),
+        ]
+    for figures, fresh, name, target in cases:
         walls, gaps, runs = [], [], []
         for i in range(repeats):
-            wall, d = _onset(base / f"{'main' if figures else 'search'}{i}", figures)
+            tag = f"{'main' if figures else 'search'}{'_fresh' if fresh else ''}{i}"
+            wall, d = _onset(base / tag, figures, fresh)
             walls.append(wall)
             gaps.append(abs(d["rel_diff_tau_star_sampled"]))
             runs.append(len(d["runs"]) + len(d["extra_runs"]))
         print(
-            f"{name:28s} {statistics.median(walls):8.1f} {min(walls):7.1f} {max(walls):7.1f} "
+            f"{name:40s} {statistics.median(walls):8.1f} {min(walls):7.1f} {max(walls):7.1f} "
             f"{statistics.median(runs):5.0f} {max(gaps):11.2e}  (target ≤ {target:g} s: "
             f"{'met' if statistics.median(walls) <= target else 'MISSED'})"
         )
@@ -84,11 +93,12 @@ def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=2)
     p.add_argument("--grid", action="store_true", help="also sweep the paper grid (~35–45 min)")
+    p.add_argument("--fresh", action="store_true", help="also with fresh processes per run")
     p.add_argument("--out", default=None, help="keep the outputs here (default: a temp dir)")
     args = p.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         base = Path(args.out or tmp)
-        bench_one(args.repeats, base)
+        bench_one(args.repeats, base, args.fresh)
         if args.grid:
             bench_grid(base / "grid")
 

@@ -452,7 +452,7 @@ def main(args: list[str] | None = None) -> int:
     failures = (startup_failure(ChannelConfigError, MessageTypeError), LOCKSTEP_FAILURE)
     return run_node(
         "delay_relay",
-        lambda: DelayRelayNode(release_timer=False),
+        lambda **kw: DelayRelayNode(release_timer=False, **kw),
         args,
         failures=failures,
         spin=_spin,

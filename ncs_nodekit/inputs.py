@@ -21,6 +21,7 @@ reported by DDS and is not in that count.
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Callable
 
 from rclpy.event_handler import QoSSubscriptionEventType, UnsupportedEventTypeError
@@ -34,7 +35,11 @@ from rclpy.serialization import deserialize_message
 
 from ncs_nodekit.cdr import layout
 
-__all__ = ["CheckedInput"]
+__all__ = ["CheckedInput", "destroy_inputs"]
+
+# Every node's inputs, so that the node shell can destroy their event handles with the node:
+# an event handle keeps its subscription, and with it the node, alive in rcl.
+_INPUTS: weakref.WeakKeyDictionary[Node, list[CheckedInput]] = weakref.WeakKeyDictionary()
 
 # rclpy's RMWError (a RuntimeError): what deserialize_message raises on bytes it cannot read.
 _DESERIALIZE_ERRORS = (RuntimeError,)
@@ -99,6 +104,7 @@ class CheckedInput:
         except UnsupportedEventTypeError:
             pass  # lost() is then None: not known
         self._lost_total = 0
+        _INPUTS.setdefault(node, []).append(self)
 
     def problem(self, data: bytes) -> str | None:
         """Why ``data`` cannot be decoded as this input's type; None if it can.
@@ -160,3 +166,14 @@ class CheckedInput:
             self._lost_event.destroy_when_not_in_use()
             self._lost_event = None
         self._node.destroy_subscription(self.subscription)
+
+
+def destroy_inputs(node: Node) -> None:
+    """Destroy what every CheckedInput of ``node`` holds outside the node's own entities.
+
+    Without it, a destroyed node stays alive in rcl (its event handles hold its subscriptions),
+    and a process that constructs the node again gets a second one beside it.
+    """
+    for checked in _INPUTS.pop(node, []):
+        if checked.subscription in node.subscriptions:
+            checked.destroy()

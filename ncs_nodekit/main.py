@@ -9,6 +9,8 @@ made once for all of them:
 - the node is spun by an :class:`rclpy.experimental.EventsExecutor` in a ``spin_once`` loop
   (several times the message rate of the default executor; its ``spin()`` never returns on
   shutdown), or by a spin function of the node's own;
+- started with ``NCS_NODE_SERVE=1`` (a launcher that reuses its processes), it serves one run
+  after another, each a freshly constructed node (:mod:`ncs_nodekit.serve`);
 - an expected failure is one clear line ``<name>: <label>: <reason>`` on stderr and its exit
   code, never a traceback: 2 for a bad start-up parameter (:func:`startup_failure`), 1 for a
   lockstep failure (:data:`LOCKSTEP_FAILURE`).
@@ -24,7 +26,7 @@ import sys
 import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TypeVar
+from typing import Any, TypeVar
 
 import rclpy
 from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValueException
@@ -34,6 +36,8 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
 from ncs_lockstep.streams import LockstepError
+from ncs_nodekit.inputs import destroy_inputs
+from ncs_nodekit.serve import serve_node, serving
 
 __all__ = [
     "LOCKSTEP_FAILURE",
@@ -91,7 +95,7 @@ def spin_until_stopped(
 
 def run_node(
     name: str,
-    factory: Callable[[], N],
+    factory: Callable[..., N],
     args: list[str] | None = None,
     *,
     failures: Sequence[Failure] = (),
@@ -106,7 +110,8 @@ def run_node(
     name : str
         The executable's name, the first word of every error line.
     factory : callable
-        Builds the node (after ``rclpy.init``).
+        Builds the node (after ``rclpy.init``) from keyword arguments of ``rclpy.node.Node``
+        (none, or in serve mode the run's own ``cli_args``).
     args : list of str, optional
         Command-line arguments for ``rclpy.init`` (``--ros-args ...``).
     failures : sequence of Failure
@@ -121,13 +126,41 @@ def run_node(
         Put the previous SIGINT/SIGTERM handlers back at the end (when the process goes on,
         as the CLI does).
     """
+    if serving():
+        return serve_node(
+            name,
+            lambda run_args, stop: _run_once(
+                name, factory, failures, spin, finish, stop,
+                {"cli_args": run_args, "use_global_arguments": False},
+            ),
+        )  # fmt: skip
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _run_once(name, factory, failures, spin, finish, stop, {})
+    finally:
+        rclpy.try_shutdown()
+        if restore_signals:
+            for s, handler in previous.items():
+                signal.signal(s, handler)
+
+
+def _run_once(
+    name: str,
+    factory: Callable[..., N],
+    failures: Sequence[Failure],
+    spin: SpinFunction | None,
+    finish: Callable[[N], None] | None,
+    stop: threading.Event,
+    node_kwargs: dict[str, Any],
+) -> int:
+    """Construct the node, spin it until it ends or ``stop`` is set, destroy it: the exit code."""
     caught = tuple(e for f in failures for e in f.errors)
     node = None
+    executor = None
     try:
-        node = factory()
+        node = factory(**node_kwargs)
         executor = EventsExecutor()
         executor.add_node(node)
         code = (spin or spin_until_stopped)(node, executor, stop)
@@ -140,8 +173,9 @@ def run_node(
         if node is not None:
             if finish is not None:
                 finish(node)
+            if executor is not None:
+                executor.remove_node(node)
+            destroy_inputs(node)
             node.destroy_node()
-        rclpy.try_shutdown()
-        if restore_signals:
-            for s, handler in previous.items():
-                signal.signal(s, handler)
+        if executor is not None:
+            executor.shutdown(timeout_sec=1.0)

@@ -63,6 +63,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
     )
+    p.add_argument(
+        "--fresh-processes",
+        action="store_true",
+        help="lockstep: start the loop's processes for every run instead of reusing them",
+    )
     p.add_argument("--json", action="store_true", help="print the result as one JSON object")
     p.add_argument(
         "--system",
@@ -121,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
             rtol=args.rtol,
             max_runs=args.max_runs,
             extras=not args.no_figures,
+            reuse=not args.fresh_processes,
         )
     except (OnsetError, LockstepRunError, RuntimeError) as exc:
         print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
@@ -159,8 +165,11 @@ def _as_text(d: dict, out: Path) -> str:
             f"{ms(d['tau_observed_plus_latency'])}, "
             f"{pct(d['rel_diff_tau_plus_latency_sampled'])} from τ*_h"
         )
+    starts = d.get("process_starts")
+    started = "" if starts is None else f", the loop's processes started {starts}×"
     lines.append(
         f"  {len(d['runs'])} search runs (+{len(d['extra_runs'])} for the figures) in "
-        f"{d['wall_time_s']:.1f} s; report: {out / 'report.md'}"
+        f"{d['wall_time_s']:.1f} s{started}; report: {out / 'report.md'}"
     )
+    lines += [f"  loop event: {e}" for e in d.get("loop_events", [])]
     return "\n".join(lines)

@@ -8,6 +8,7 @@ result is printed beside μ*_h, μ* and the paper's closed form (or α*_h and α
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from dataclasses import replace
@@ -21,6 +22,7 @@ from ncs_testbed.cli.structure_options import preset_name
 from ncs_testbed.cli.values import bounded
 from ncs_testbed.experiments.structure_onset import StructureOnsetError, find_structure_onset
 from ncs_testbed.experiments.structure_runner import StructureRunSettings
+from ncs_testbed.ros.lockstep_loop import reusing_loops
 from ncs_testbed.ros.lockstep_run import LockstepRunError
 from ncs_testbed.spec import SpecError
 
@@ -75,18 +77,26 @@ def run_structure_onset(args: argparse.Namespace) -> int:
     workers = args.workers or os.cpu_count() or 1
     rtol = args.rtol if args.rtol is not None else 1e-6
     try:
-        result = find_structure_onset(
-            settings, out, over=args.over, mu=args.mu, workers=workers, rtol=rtol,
-            max_runs=args.max_runs,
-        )  # fmt: skip
-        files = write_structure_report(
-            result, out, figure_gains=args.figure_mu, figures=not args.no_figures,
-            workers=workers,
-        )  # fmt: skip
+        # The search's runs and the figures' share the loops' processes.
+        with contextlib.ExitStack() as stack:
+            loops = (
+                None if args.fresh_processes else stack.enter_context(reusing_loops(out / "loops"))
+            )
+            result = find_structure_onset(
+                settings, out, over=args.over, mu=args.mu, workers=workers, rtol=rtol,
+                max_runs=args.max_runs,
+            )  # fmt: skip
+            files = write_structure_report(
+                result, out, figure_gains=args.figure_mu, figures=not args.no_figures,
+                workers=workers,
+            )  # fmt: skip
     except (StructureOnsetError, LockstepRunError, RuntimeError) as exc:
         print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
         return 1
     d = result.as_dict()
+    if loops is not None:
+        d["process_starts"] = loops.starts
+        d["loop_events"] = loops.events
     d["files"] = {k: str(v) for k, v in files.items()}
     if args.json:
         emit_json(d)
@@ -131,7 +141,11 @@ def summary_text(d: dict[str, Any], out: Path) -> str:
             f"  paper    = {_num(p.get('paper_bound'))}   ({label or 'no closed form applies'})"
             + (f"   μ_obs − paper = {_pct(rel.get('paper_bound'))}" if label else "")
         )
+    starts = d.get("process_starts")
+    started = "" if starts is None else f", the loop's processes started {starts}×"
     lines.append(
-        f"  {len(d['runs'])} search runs in {d['wall_time_s']:.1f} s; report: {out / 'report.md'}"
+        f"  {len(d['runs'])} search runs in {d['wall_time_s']:.1f} s{started}; "
+        f"report: {out / 'report.md'}"
     )
+    lines += [f"  loop event: {e}" for e in d.get("loop_events", [])]
     return "\n".join(lines)

@@ -110,7 +110,9 @@ def run(args: argparse.Namespace) -> int:
         return 130 if stop.is_set() else 0
 
     # Errors propagate: the CLI reports bad input (ValueError) in one line.
-    code = run_node("replay", lambda: rclpy.create_node("replay"), spin=play, restore_signals=True)
+    code = run_node(
+        "replay", lambda **kw: rclpy.create_node("replay", **kw), spin=play, restore_signals=True
+    )
     if args.json:
         emit_json(stats)
     else:

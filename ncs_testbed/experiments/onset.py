@@ -15,6 +15,7 @@ observed 0.04726 s (0.28 %); its figures show τ = 0.046 s (stable) and 0.048 s 
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import math
 import time
@@ -73,6 +74,8 @@ class OnsetResult:
     runs: list[RunOutcome]
     extra_runs: list[RunOutcome] = field(default_factory=list)
     wall_time_s: float = 0.0
+    process_starts: int | None = None  # lockstep: how often the loop's processes were started
+    loop_events: list[str] = field(default_factory=list)  # a node that died, the run repeated
 
     @property
     def tau_observed(self) -> float:
@@ -112,6 +115,8 @@ class OnsetResult:
             "extra_runs": [r.as_dict() for r in self.extra_runs],
             "wall_time_s": self.wall_time_s,
             "duration": self.settings.duration,
+            "process_starts": self.process_starts,
+            "loop_events": list(self.loop_events),
         }
         latency = self.latency_extra_s()
         if self.settings.time_mode == "wall":
@@ -143,6 +148,7 @@ def find_onset(
     rtol: float = 1e-5,
     max_runs: int = 10,
     extras: bool = True,
+    reuse: bool = True,
 ) -> OnsetResult:
     """Find the observed onset τ_obs of the loop that ``settings`` describes.
 
@@ -160,6 +166,9 @@ def find_onset(
         Budget of search runs.
     extras : bool
         Also run the delays of the three-delay and quality figures.
+    reuse : bool
+        Lockstep: keep the loop's processes up between runs
+        (:func:`ncs_testbed.ros.lockstep_loop.reusing_loops`); False starts them for every run.
 
     Raises
     ------
@@ -204,6 +213,12 @@ def find_onset(
         runs.extend(batch)
         return [r.fit.sigma for r in batch]
 
+    loops = contextlib.ExitStack()
+    pool_of_loops = None
+    if reuse and settings.time_mode == "lockstep":
+        from ncs_testbed.ros.lockstep_loop import reusing_loops
+
+        pool_of_loops = loops.enter_context(reusing_loops(out_dir / "loops"))
     try:
         crossing = find_zero_crossing(
             evaluate, guess, rtol=rtol, workers=workers, max_evaluations=max_runs
@@ -219,6 +234,11 @@ def find_onset(
         raise OnsetError(str(exc)) from None
     finally:
         pool.shutdown(wait=True)
+        starts = pool_of_loops.starts if pool_of_loops is not None else None
+        events = pool_of_loops.events if pool_of_loops is not None else []
+        loops.close()
+    if starts is None and settings.time_mode == "lockstep":
+        starts = len(runs) + len(extra)
     return OnsetResult(
         settings,
         prediction,
@@ -227,6 +247,8 @@ def find_onset(
         runs,
         extra,
         time.monotonic() - t0,
+        starts,
+        events,
     )
 
 

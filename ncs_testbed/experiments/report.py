@@ -82,7 +82,14 @@ def _markdown(result: OnsetResult, d: dict, files: dict[str, Path]) -> str:
         f"Time mode **{s.time_mode}**, sampling h = {1e3 / s.rate_hz:g} ms, PI form "
         f"**{s.integrator}**, {len(result.runs)} search runs of {s.duration:g} s "
         f"({'simulated' if s.time_mode == 'lockstep' else 'wall'}), each recorded to MCAP under "
-        f"`runs/`; wall time {d['wall_time_s']:.1f} s.",
+        f"`runs/`; wall time {d['wall_time_s']:.1f} s"
+        + (
+            f"; the loop's processes were started {d['process_starts']}×"
+            if d.get("process_starts") is not None
+            else ""
+        )
+        + ".",
+        *[f"Loop event: {e}." for e in d.get("loop_events", [])],
         "",
         "| quantity | value | observed − it |",
         "|---|---|---|",

@@ -25,7 +25,14 @@ import tempfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
 
-__all__ = ["DOMAIN_RANGE", "FASTDDS_PROFILE", "DomainError", "claim_domain", "ros_environment"]
+__all__ = [
+    "DOMAIN_RANGE",
+    "FASTDDS_PROFILE",
+    "DomainError",
+    "claim_domain",
+    "lockstep_environment",
+    "ros_environment",
+]
 
 # The ROS docs call only 0..101 safe on Linux: above 101 a participant's ports reach into the
 # ephemeral range (32768..60999), where any outgoing connection can take them. 0 is the default
@@ -149,3 +156,19 @@ def ros_environment(
     env["PYTHONUNBUFFERED"] = "1"
     env.setdefault("RCUTILS_COLORIZED_OUTPUT", "0")
     return env
+
+
+def lockstep_environment(env: dict[str, str]) -> dict[str, str]:
+    """``env`` (from :func:`ros_environment`) for the nodes of a lockstep run.
+
+    Writers publish asynchronously: ``publish`` queues the sample and Fast DDS's own thread
+    sends it, so that a node's burst of a lockstep window leaves in fewer, fuller datagrams and
+    the node goes on computing meanwhile. Measured with ``benchmarks/bench_lockstep.py`` and
+    ``benchmarks/bench_structure.py`` on 2 cores: the motor loop at 1 kHz 1.09× → 1.42× real
+    time, the three-channel structure loop 0.35× → 0.43×. The order of one writer's samples and
+    their reliability are unchanged, and lockstep results do not depend on timing; a wall-clock
+    run keeps synchronous publication, whose latency is lower and steadier.
+    """
+    out = dict(env)
+    out["RMW_FASTRTPS_PUBLICATION_MODE"] = "ASYNCHRONOUS"
+    return out

@@ -13,11 +13,11 @@ import json
 import threading
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
-from ncs_testbed.ros.environment import claim_domain, ros_environment
+from ncs_testbed.ros.environment import claim_domain, lockstep_environment, ros_environment
+from ncs_testbed.ros.lockstep_loop import active_pool
+from ncs_testbed.ros.lockstep_result import OWNER, LockstepRun, LockstepRunError, describe_exit
 from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
 from ncs_testbed.spec import LoopSpec, SpecError
 from ncs_testbed.structure_spec import StructureSpec
@@ -25,33 +25,10 @@ from ncs_testbed.structure_spec import StructureSpec
 __all__ = ["LockstepRun", "LockstepRunError", "run_lockstep"]
 
 _POLL_S = 0.05
-OWNER = "lockstep_clock"
-
-
-class LockstepRunError(RuntimeError):
-    """A lockstep run failed; the message names the node and quotes its last output."""
-
-
-@dataclass
-class LockstepRun:
-    """The outcome of one lockstep run."""
-
-    spec: LoopSpec | StructureSpec
-    out_dir: Path
-    domain: int
-    mcap: Path | None
-    report: dict[str, Any] = field(default_factory=dict)  # the time owner's report
-    exit_codes: dict[str, int | None] = field(default_factory=dict)
-    wall_time_s: float = 0.0
 
 
 def _describe(child: ChildProcess) -> str:
-    tail = child.log_tail()
-    what = f"node {child.name} exited with code {child.returncode()}"
-    if "time owner is not responding" in tail:
-        # The participants watch the owner; the one that noticed first is not the culprit.
-        what = f"the time owner {OWNER} is not responding ({child.name} gave up on it)"
-    return f"{what}; its last output ({child.log_path}):\n{tail}"
+    return describe_exit(child, child.returncode())
 
 
 def run_lockstep(
@@ -81,6 +58,9 @@ def run_lockstep(
     on_started : callable, optional
         Called with the process group once every process is started (fault injection in tests).
 
+    Within :func:`ncs_testbed.ros.lockstep_loop.reusing_loops` (and without ``domain`` or
+    ``on_started``), the run reuses the processes of an idle loop of the same shape.
+
     Raises
     ------
     SpecError
@@ -88,6 +68,9 @@ def run_lockstep(
     LockstepRunError
         If a node exits, the time owner aborts (naming the silent node), or the run is stopped.
     """
+    pool = active_pool()
+    if pool is not None and domain is None and on_started is None:
+        return pool.run(spec, out_dir, stop=stop, wall_limit_s=wall_limit_s)
     spec.validate()
     if not spec.lockstep:
         raise SpecError("run_lockstep needs time_mode = 'lockstep'")
@@ -102,7 +85,7 @@ def run_lockstep(
     limit = wall_limit_s if wall_limit_s is not None else 120.0 + 30.0 * spec.duration
     t0 = time.monotonic()
     with claim_domain(domain) as dom:
-        env = ros_environment(dom, out_dir / "ros_log", localhost_only=True)
+        env = lockstep_environment(ros_environment(dom, out_dir / "ros_log"))
         with ProcessGroup(out_dir / "logs") as group:
             rt = spec.realtime_prefix()
             for name, exe, args in spec.nodes(metadata_file, report_file):

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import json
 import os
 import signal
 import subprocess
@@ -68,6 +69,26 @@ class ChildProcess:
         """Exit code, or None while running."""
         return self.popen.poll()
 
+    def send(self, command: dict) -> bool:
+        """Write one JSON line to its standard input (started with ``commands=True``).
+
+        Returns False if it can no longer be written to (the process has gone).
+        """
+        if self.popen.stdin is None:
+            raise ValueError(f"{self.name} was not started to take commands")
+        try:
+            self.popen.stdin.write((json.dumps(command) + "\n").encode())
+            self.popen.stdin.flush()
+        except (BrokenPipeError, OSError, ValueError):
+            return False
+        return True
+
+    def close_commands(self) -> None:
+        """Close its standard input: a serving node ends when it reads the end of input."""
+        if self.popen.stdin is not None:
+            with contextlib.suppress(OSError):
+                self.popen.stdin.close()
+
     def log_tail(self, lines: int = 20) -> str:
         """The last lines of its combined stdout/stderr log."""
         try:
@@ -98,10 +119,13 @@ class ProcessGroup:
         env: dict[str, str],
         *,
         prefix: list[str] | None = None,
+        commands: bool = False,
     ) -> ChildProcess:
         """Start ``executable --ros-args <ros_args>``; output goes to ``<log_dir>/<name>.log``.
 
-        ``prefix`` is prepended to the command line (for example ``ip netns exec NS``).
+        ``prefix`` is prepended to the command line (for example ``ip netns exec NS``). With
+        ``commands``, its standard input is a pipe for :meth:`ChildProcess.send` (a serving
+        node, :mod:`ncs_nodekit.serve`); otherwise it reads nothing.
         """
         path = find_executable(executable)
         argv = [*(prefix or []), str(path), "--ros-args", *ros_args]
@@ -112,7 +136,7 @@ class ProcessGroup:
         with open(log_path, "wb") as log:
             popen = subprocess.Popen(
                 argv,
-                stdin=subprocess.DEVNULL,
+                stdin=subprocess.PIPE if commands else subprocess.DEVNULL,
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=env,
@@ -150,4 +174,6 @@ class ProcessGroup:
             for c in alive:
                 with contextlib.suppress(subprocess.TimeoutExpired):
                     c.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+        for c in self.children:
+            c.close_commands()
         return {c.name: c.popen.returncode for c in self.children}

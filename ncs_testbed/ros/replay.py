@@ -221,5 +221,5 @@ def main(args: list[str] | None = None) -> int:
 
     failures = (startup_failure(RecordingError, MessageTypeError),)
     return run_node(
-        "replay", lambda: rclpy.create_node("replay"), args, failures=failures, spin=play
+        "replay", lambda **kw: rclpy.create_node("replay", **kw), args, failures=failures, spin=play
     )

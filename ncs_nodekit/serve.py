@@ -1,0 +1,143 @@
+"""Serve mode: one node process that runs the same node again and again, a fresh node each run.
+
+A lockstep experiment (an onset search, a sweep) runs the same loop many times with other
+parameters. Starting its processes again for every run costs more than many runs do (imports,
+a DDS participant, discovery), so a launcher may keep the processes up and hand each one its
+next run instead (:mod:`ncs_testbed.ros.lockstep_loop`).
+
+Why a fresh node per run and not a managed (lifecycle) node reset between runs: each node builds
+all of its state from its parameters when it is constructed, so a node constructed again from
+the next run's arguments is, bit for bit, the node a fresh process would construct; a
+``cleanup`` transition would have to reset every field of every node by hand, and one field
+forgotten would make a run depend on the one before it. What is kept across runs is what costs
+the time: the process with its imports and its rclpy context (one DDS participant, already
+discovered by the others).
+
+The protocol, one JSON object per line on the process's standard input (only when the
+environment variable :data:`SERVE_ENV` is ``1``; ``ros2 run`` never sets it):
+
+``{"run": K, "args": [...], "done": PATH}``
+    Construct the node with ``args`` (``--ros-args ...``, the node's whole command line; the
+    process's own arguments do not apply) and spin it. When it ends, write
+    ``{"run": K, "code": C}`` to ``PATH`` (atomically: written, then renamed), after the node
+    has been destroyed, so that none of its endpoints outlives the answer.
+``{"end": K}``
+    End run K as a signal would (a node that ends by itself, the time owner, needs none).
+
+End of input (the launcher has gone) or SIGINT/SIGTERM ends the current run and the process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import queue
+import signal
+import sys
+import threading
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+__all__ = ["SERVE_ENV", "serve_node", "serving"]
+
+SERVE_ENV = "NCS_NODE_SERVE"
+"""Environment variable that puts a node executable in serve mode (value ``1``)."""
+
+
+def serving() -> bool:
+    """Whether this process was started in serve mode."""
+    return os.environ.get(SERVE_ENV) == "1"
+
+
+def _write_done(path: Path, run: int, code: int) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(json.dumps({"run": run, "code": code}))
+    os.replace(tmp, path)
+
+
+class _Commands:
+    """The commands read from standard input by a thread of their own."""
+
+    def __init__(self) -> None:
+        self.runs: queue.Queue[dict[str, Any] | None] = queue.Queue()
+        self.current: tuple[int, threading.Event] | None = None
+        self.closed = threading.Event()
+        self._lock = threading.Lock()
+        threading.Thread(target=self._read, name="serve-stdin", daemon=True).start()
+
+    def _read(self) -> None:
+        for line in sys.stdin:
+            try:
+                cmd = json.loads(line)
+            except json.JSONDecodeError:
+                print(
+                    f"serve: ignored a line that is not JSON: {line.strip()[:80]}", file=sys.stderr
+                )
+                continue
+            if "end" in cmd:
+                self.end(int(cmd["end"]))
+            elif "run" in cmd:
+                self.runs.put(cmd)
+        self.close()
+
+    def begin(self, run: int) -> threading.Event:
+        stop = threading.Event()
+        with self._lock:
+            self.current = (run, stop)
+            if self.closed.is_set():
+                stop.set()
+        return stop
+
+    def end(self, run: int) -> None:
+        with self._lock:
+            if self.current is not None and self.current[0] == run:
+                self.current[1].set()
+
+    def close(self) -> None:
+        with self._lock:
+            self.closed.set()
+            if self.current is not None:
+                self.current[1].set()
+        self.runs.put(None)
+
+
+def serve_node(
+    name: str,
+    one_run: Callable[[list[str], threading.Event], int],
+    init_args: Sequence[str] = (),
+) -> int:
+    """Serve runs until the end of input or a signal; returns the process's exit code (0).
+
+    Parameters
+    ----------
+    name : str
+        The executable's name (for messages).
+    one_run : callable (args, stop) -> int
+        Constructs the node from ``args``, spins it until it ends or ``stop`` is set, destroys
+        it, and returns the run's exit code (what the process would have exited with).
+    init_args : sequence of str
+        Arguments for ``rclpy.init`` (none of them ROS arguments: each run has its own).
+    """
+    import rclpy  # here: the launcher imports this module for SERVE_ENV, and it has no rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    rclpy.init(args=[name, *init_args], signal_handler_options=SignalHandlerOptions.NO)
+    commands = _Commands()
+    previous = {
+        s: signal.signal(s, lambda *_: commands.close()) for s in (signal.SIGINT, signal.SIGTERM)
+    }
+    try:
+        while not commands.closed.is_set():
+            cmd = commands.runs.get()
+            if cmd is None:
+                break
+            run = int(cmd["run"])
+            stop = commands.begin(run)
+            code = one_run([str(a) for a in cmd["args"]], stop)
+            _write_done(Path(cmd["done"]), run, code)
+        return 0
+    finally:
+        rclpy.try_shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)

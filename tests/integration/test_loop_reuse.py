@@ -1,0 +1,167 @@
+"""A loop whose processes serve many lockstep runs: the same runs as fresh processes, and faults.
+
+- The k-th run of a reused loop equals, bit for bit, the same run in freshly started processes
+  (decoded recordings: values, stamps and log times of every loop topic), with jitter, loss,
+  reordering and measurement noise on, for the motor loop and for the structure loop; the run
+  before it had other parameters and other seeds, so a node that carried anything over from
+  one run to the next would show here.
+- A node killed with SIGKILL during a run is detected, the loop's processes are started again
+  and the run is repeated, and the event is kept; a node that died between runs is replaced
+  before the next run. Neither hangs, and the killed nodes map no Fast DDS shared memory.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from ncs_testbed.margins.structure.layout import Sensor
+from ncs_testbed.recording.arrays import load
+from ncs_testbed.ros.lockstep_loop import LockstepLoop, reusing_loops
+from ncs_testbed.ros.lockstep_run import run_lockstep
+from ncs_testbed.spec import RelaySpec
+from ncs_testbed.structure_spec import StructureSpec
+
+from .helpers import fast_dds_shm_mapped
+from .test_lockstep import LOOP, jittery_spec
+
+pytestmark = pytest.mark.integration
+
+STRUCTURE_LOOP = (
+    "/structure/state",
+    "/controller/channel_1",
+    "/controller/channel_2",
+    "/controller/command",
+    "/structure/command",
+)
+
+
+def assert_same_recording(a, b, topics) -> None:
+    for topic in topics:
+        x, y = a.topics[topic], b.topics[topic]
+        assert len(x) > 100, topic
+        assert len(x) == len(y), topic
+        np.testing.assert_array_equal(x.log_time_ns, y.log_time_ns, err_msg=topic)
+        np.testing.assert_array_equal(x.stamp_ns, y.stamp_ns, err_msg=topic)
+        assert set(x.fields) == set(y.fields), topic
+        for name in x.fields:
+            np.testing.assert_array_equal(x.fields[name], y.fields[name], err_msg=topic)
+
+
+def other_motor_run(record: str):
+    """Other gains, delays and seeds than :func:`jittery_spec`: a run to carry nothing over."""
+    spec = jittery_spec(record)
+    return replace(
+        spec,
+        kp=0.5,
+        seed=11,
+        feedback=replace(spec.feedback, delay_low=0.002, seed=5),
+        feedforward=replace(spec.feedforward, delay=0.012, seed=6),
+    )
+
+
+def test_the_kth_run_of_a_reused_motor_loop_equals_a_fresh_run(tmp_path):
+    loop = LockstepLoop(tmp_path / "loop")
+    try:
+        first = loop.run(other_motor_run(str(tmp_path / "r1" / "run.mcap")), tmp_path / "r1")
+        pids = [c.popen.pid for c in loop._group.children]
+        second = loop.run(jittery_spec(str(tmp_path / "r2" / "run.mcap")), tmp_path / "r2")
+        third = loop.run(jittery_spec(str(tmp_path / "r3" / "run.mcap")), tmp_path / "r3")
+        assert [c.popen.pid for c in loop._group.children] == pids
+        assert (loop.starts, loop.runs, loop.events) == (1, 3, [])
+    finally:
+        loop.close()
+    fresh = run_lockstep(jittery_spec(str(tmp_path / "f" / "run.mcap")), tmp_path / "f")
+    for r in (first, second, third, fresh):
+        assert r.report["sim_time_s"] == pytest.approx(2.0)
+        assert set(r.exit_codes.values()) == {0}
+    want = load(fresh.mcap, LOOP)
+    assert_same_recording(load(second.mcap, LOOP), want, LOOP)
+    assert_same_recording(load(third.mcap, LOOP), want, LOOP)
+    # The first run differs (other gains and seeds), so the comparison can fail.
+    other = load(first.mcap, LOOP).topics["/motor/state"]
+    assert len(other) != len(want.topics["/motor/state"]) or not np.array_equal(
+        other.fields["velocity"], want.topics["/motor/state"].fields["velocity"]
+    )
+
+
+def structure_spec(record: str, *, mu: float = 20.0, seed: int = 3) -> StructureSpec:
+    """Two channels with jitter, reordering and loss; the command path with loss."""
+    return StructureSpec(
+        actuator=4,
+        sensors=(Sensor(4, 1.0, 0.018), Sensor(2, 0.5, 0.007)),
+        mu=mu,
+        k1=1.0,
+        initial_velocity=(0.0, 0.0, 0.0, 0.0, 0.1),
+        time_mode="lockstep",
+        duration=1.0,
+        record=record,
+        channel=RelaySpec(
+            delay_model="uniform",
+            delay_low=0.0,
+            delay_high=0.004,
+            order="reorder",
+            loss_model="bernoulli",
+            loss_p=0.1,
+        ),
+        feedforward=RelaySpec(loss_model="bernoulli", loss_p=0.05, seed=seed + 1),
+        seed=seed,
+    )
+
+
+def test_the_kth_run_of_a_reused_structure_loop_equals_a_fresh_run(tmp_path):
+    with reusing_loops(tmp_path / "loops") as pool:
+        run_lockstep(structure_spec(str(tmp_path / "r1.mcap"), mu=10.0, seed=8), tmp_path / "r1")
+        second = run_lockstep(structure_spec(str(tmp_path / "r2.mcap")), tmp_path / "r2")
+        assert (pool.starts, pool.events) == (1, [])
+    fresh = run_lockstep(structure_spec(str(tmp_path / "f.mcap")), tmp_path / "f")
+    assert_same_recording(
+        load(second.mcap, STRUCTURE_LOOP), load(fresh.mcap, STRUCTURE_LOOP), STRUCTURE_LOOP
+    )
+
+
+def test_a_node_killed_during_a_run_restarts_the_loop_and_the_run_is_repeated(tmp_path):
+    loop = LockstepLoop(tmp_path / "loop")
+    mapped: set[str] = set()
+    killed = threading.Event()
+
+    def kill_during_second_run() -> None:
+        log = tmp_path / "loop" / "start1" / "logs" / "lockstep_clock.log"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline:
+            if log.is_file() and log.read_text().count("lockstep started") >= 2:
+                break
+            time.sleep(0.05)
+        time.sleep(0.3)
+        mapped.update(fast_dds_shm_mapped(c.popen.pid for c in loop._group.children))
+        loop._group.kill("feedback")
+        killed.set()
+
+    spec = jittery_spec
+    try:
+        loop.run(spec(str(tmp_path / "r1" / "run.mcap")), tmp_path / "r1")
+        threading.Thread(target=kill_during_second_run, daemon=True).start()
+        t0 = time.monotonic()
+        second = loop.run(
+            replace(spec(str(tmp_path / "r2" / "run.mcap")), duration=20.0), tmp_path / "r2"
+        )
+        assert killed.is_set()
+        assert time.monotonic() - t0 < 240  # the kill is noticed and the run repeated, no hang
+        assert second.report["sim_time_s"] == pytest.approx(20.0)
+        assert loop.starts == 2
+        assert len(loop.events) == 1
+        assert "node feedback died during run 2 (exit code -9)" in loop.events[0]
+        assert "repeated" in loop.events[0]
+        # A node that dies between runs is replaced before the next one.
+        loop._group.kill("pi_controller")
+        third = loop.run(spec(str(tmp_path / "r3" / "run.mcap")), tmp_path / "r3")
+        assert third.report["sim_time_s"] == pytest.approx(2.0)
+        assert loop.starts == 3
+        assert "node pi_controller had exited (code -9) before the run" in loop.events[1]
+    finally:
+        loop.close()
+    assert not mapped, f"the loop's nodes map Fast DDS shared memory: {sorted(mapped)}"
