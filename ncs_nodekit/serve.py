@@ -25,10 +25,13 @@ environment variable :data:`SERVE_ENV` is ``1``; ``ros2 run`` never sets it):
     End run K as a signal would (a node that ends by itself, the time owner, needs none).
 
 End of input (the launcher has gone) or SIGINT/SIGTERM ends the current run and the process.
+SIGUSR1 writes every thread's stack to standard error (the node's log), so that a launcher can
+show where a node that does not end its run is stuck before it replaces the process.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import json
 import os
 import queue
@@ -124,6 +127,7 @@ def serve_node(
 
     rclpy.init(args=[name, *init_args], signal_handler_options=SignalHandlerOptions.NO)
     commands = _Commands()
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     previous = {
         s: signal.signal(s, lambda *_: commands.close()) for s in (signal.SIGINT, signal.SIGTERM)
     }

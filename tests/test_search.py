@@ -83,13 +83,41 @@ def test_bad_guess_is_refused():
     offset=st.floats(-0.3, 0.3),
     slope=st.floats(5.0, 500.0),
     workers=st.integers(1, 2),
+    confirm=st.booleans(),
 )
-def test_any_smooth_monotone_crossing_is_found(root, offset, slope, workers):
+def test_any_smooth_monotone_crossing_is_found(root, offset, slope, workers, confirm):
     """From a guess up to 30 % off, with slopes over two decades: found within 1e-6."""
     f = sigma_like(root=root, slope=slope, curvature=0.0)
     z = find_zero_crossing(
         batch(lambda t: math.tanh(f(t))), root * (1 + offset), rtol=1e-7, workers=workers,
-        max_evaluations=30,
+        max_evaluations=32, confirm=confirm,
     )  # fmt: skip
     assert z.converged
     assert z.root == pytest.approx(root, rel=1e-6)
+
+
+@pytest.mark.parametrize("offset", [0.0, 3.5e-6, -3.5e-6])
+def test_an_exact_prediction_is_confirmed_by_two_runs(offset):
+    # A guess within 0.4·rtol of the root: the two ends of the ±0.4·rtol bracket differ in
+    # sign, and the root is known to rtol from them alone (evaluated on the 1 ns grid).
+    log = []
+    guess = ROOT * (1 + offset)
+    z = find_zero_crossing(batch(sigma_like(), log), guess, rtol=1e-5, confirm=True)
+    assert log == [pytest.approx([guess * (1 - 4e-6), guess * (1 + 4e-6)], abs=0.5e-9)]
+    assert z.converged
+    assert z.bracket[0] <= ROOT <= z.bracket[1]
+    assert z.bracket[1] - z.bracket[0] <= 1e-5 * z.root
+    assert z.root == pytest.approx(ROOT, rel=1e-5)
+
+
+def test_a_prediction_that_misses_costs_two_runs_and_the_search_goes_on():
+    # The guess is 1.2 % above the root: the narrow pair is unstable at both ends, kept, and
+    # the usual bracket and secant steps follow (the same as without it, two runs later).
+    log, plain = [], []
+    z = find_zero_crossing(batch(sigma_like(), log), 0.04713, rtol=1e-6, confirm=True)
+    find_zero_crossing(batch(sigma_like(), plain), 0.04713, rtol=1e-6)
+    assert z.converged
+    assert z.root == pytest.approx(ROOT, rel=1e-6)
+    assert log[0] == pytest.approx([0.04713 * (1 - 4e-7), 0.04713 * (1 + 4e-7)], abs=0.5e-9)
+    assert log[1] == plain[0]
+    assert sum(map(len, log)) <= sum(map(len, plain)) + 2

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from dataclasses import replace
 from datetime import datetime
@@ -14,6 +13,7 @@ from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.onset_structure import add_onset_options, run_structure_onset
 from ncs_testbed.cli.structure_options import add_structure_options
 from ncs_testbed.cli.values import bounded, positive, positive_count
+from ncs_testbed.experiments.capacity import default_workers
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
 from ncs_testbed.ros.lockstep_run import LockstepRunError
@@ -44,7 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--workers",
         type=positive_count,
         default=None,
-        help="runs side by side (default: CPU count)",
+        help="runs side by side (default: one per two CPUs)",
     )
     p.add_argument(
         "--duration",
@@ -117,7 +117,7 @@ def run(args: argparse.Namespace) -> int:
     from ncs_testbed.experiments.report import write_onset_report  # matplotlib only here
 
     out = Path(args.out or f"results/onset-{datetime.now():%Y%m%d-%H%M%S}")
-    workers = args.workers or os.cpu_count() or 1
+    workers = args.workers or default_workers()
     try:
         result = find_onset(
             settings,

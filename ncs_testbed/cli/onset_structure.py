@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import os
 import sys
 from dataclasses import replace
 from datetime import datetime
@@ -20,6 +19,7 @@ from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.margin_structure import structure_layout_from_args
 from ncs_testbed.cli.structure_options import preset_name
 from ncs_testbed.cli.values import bounded
+from ncs_testbed.experiments.capacity import default_workers
 from ncs_testbed.experiments.structure_onset import StructureOnsetError, find_structure_onset
 from ncs_testbed.experiments.structure_runner import StructureRunSettings
 from ncs_testbed.ros.lockstep_loop import reusing_loops
@@ -74,7 +74,7 @@ def run_structure_onset(args: argparse.Namespace) -> int:
     from ncs_testbed.experiments.structure_report import write_structure_report  # matplotlib
 
     out = Path(args.out or f"results/structure-onset-{datetime.now():%Y%m%d-%H%M%S}")
-    workers = args.workers or os.cpu_count() or 1
+    workers = args.workers or default_workers()
     rtol = args.rtol if args.rtol is not None else 1e-6
     try:
         # The search's runs and the figures' share the loops' processes.

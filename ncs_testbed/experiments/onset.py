@@ -220,9 +220,12 @@ def find_onset(
 
         pool_of_loops = loops.enter_context(reusing_loops(out_dir / "loops"))
     try:
+        # In lockstep τ*_h describes the loop exactly as it runs: two runs astride it, 0.8·rtol
+        # apart, settle the onset when it is right, and cost two runs when it is not.
         crossing = find_zero_crossing(
-            evaluate, guess, rtol=rtol, workers=workers, max_evaluations=max_runs
-        )
+            evaluate, guess, rtol=rtol, workers=workers, max_evaluations=max_runs,
+            confirm=settings.time_mode == "lockstep",
+        )  # fmt: skip
         extra: list[RunOutcome] = []
         if extras:
             tau_star = prediction["tau_star"]

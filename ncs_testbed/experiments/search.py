@@ -3,14 +3,20 @@
 Each evaluation of σ(τ) is a whole run of the loop, so the search is built to need few, and to
 use the workers it is given: evaluations come in batches that run side by side.
 
+0. **Confirm** (with ``confirm``). Where the guess is an exact prediction of the loop as it
+   runs (lockstep), evaluate σ at guess·(1 ∓ 0.4·rtol) first: if the signs differ, the root
+   lies in a bracket narrower than rtol (with room for the rounding to ``resolution``), and two
+   runs settle it. If they do not, the search goes
+   on from step 1 with those two points kept.
 1. **Bracket.** Evaluate σ at guess·(1 ∓ spread). If both have the same sign, step away from the
    guess geometrically (the spread doubles each time) on the side the sign points to, until the
    signs differ or the bounds are reached.
 2. **Secant.** Between the closest pair of opposite signs, the secant (linear interpolation of σ)
    gives the next τ. With two or more workers, two points astride it are evaluated instead, a
    tenth of the last step apart, so that the next bracket is tight whichever way it errs.
-3. **Stop** when two successive estimates agree to ``rtol`` (relative), or the evaluations run
-   out. The answer is the secant root of the final bracket; its bracket is reported with it.
+3. **Stop** when two successive estimates agree to ``rtol`` (relative), when the bracket is
+   no wider than ``rtol`` times the estimate, or when the evaluations run out. The answer is
+   the secant root of the final bracket; its bracket is reported with it.
 
 σ(τ) is smooth near the crossing (a simple root pair crossing the axis), so once bracketed the
 secant converges superlinearly: at ±1 % the first step is already within about 1e-4 relative.
@@ -54,6 +60,7 @@ def find_zero_crossing(
     max_evaluations: int = 12,
     bounds: tuple[float, float] = (0.0, math.inf),
     resolution: float | None = 1e-9,
+    confirm: bool = False,
 ) -> ZeroCrossing:
     """Find τ where σ(τ) changes sign from negative (stable, below) to positive (above).
 
@@ -76,6 +83,9 @@ def find_zero_crossing(
     resolution : float or None
         Delays are evaluated on this grid, s (default 1 ns, the loop's own resolution: the
         evaluated delay is then exactly the one the runs report).
+    confirm : bool
+        First evaluate the two ends of a bracket of relative width 0.8·``rtol`` about ``guess``
+        (step 0 above): for a guess that predicts the crossing to better than 0.4·``rtol``.
 
     Raises
     ------
@@ -100,6 +110,15 @@ def find_zero_crossing(
         pairs = [(a, b) for a in neg for b in pos if a[0] < b[0]]
         return min(pairs, key=lambda ab: ab[1][0] - ab[0][0]) if pairs else None
 
+    def narrow(estimate: float) -> bool:
+        pair = bracket()
+        return pair is not None and pair[1][0] - pair[0][0] <= rtol * abs(estimate)
+
+    if confirm and max_evaluations >= 4:
+        run([guess * (1 - 0.4 * rtol), guess * (1 + 0.4 * rtol)])
+        if bracket() is not None and narrow(estimate := _secant(*bracket())):
+            a, b = bracket()
+            return ZeroCrossing(estimate, (a[0], b[0]), True, points)
     run([guess * (1 - spread), guess * (1 + spread)])
     width = spread
     while bracket() is None:
@@ -146,7 +165,7 @@ def find_zero_crossing(
         new = _secant(lo_w, hi_w)
         moved = abs(new - estimate)
         estimate = new
-        if moved <= rtol * abs(new):
+        if moved <= rtol * abs(new) or narrow(new):
             converged = True
             break
     a, b = bracket() or (None, None)

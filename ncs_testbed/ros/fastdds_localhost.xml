@@ -69,6 +69,17 @@
           <kind>OFF</kind>
         </data_sharing>
       </qos>
+      <!-- A reliable writer learns that its last samples arrived only from the acknowledgement
+           of a heartbeat; with an asynchronous writer the one after the last sample can be the
+           periodic one (3 s by default), so that waiting for the acknowledgement of the end of
+           a run (the time owner's last /clock) took up to 1.4 s. Every 0.1 s bounds it, and
+           the repair of a lost sample, at a few small datagrams a second per writer. -->
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>100000000</nanosec>
+        </heartbeatPeriod>
+      </times>
     </data_writer>
     <data_reader profile_name="ncs_testbed_reader" is_default_profile="true">
       <qos>

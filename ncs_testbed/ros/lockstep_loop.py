@@ -24,6 +24,7 @@ or start one.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import json
 import threading
@@ -40,14 +41,14 @@ from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
 from ncs_testbed.spec import LoopSpec, SpecError
 from ncs_testbed.structure_spec import StructureSpec
 
-__all__ = ["LockstepLoop", "LoopPool", "active_pool", "reusing_loops"]
+__all__ = ["LockstepLoop", "LoopPool", "active_pool", "keep_loops", "reusing_loops"]
 
 _POLL_S = 0.02
 _END_GRACE_S = 20.0  # wall s for every node to finish its run once told (the recorder closes)
 
 
 class _NodeDiedError(RuntimeError):
-    """A process of the loop has exited (killed, crashed)."""
+    """A process of the loop has exited (killed, crashed), or is stuck in a run that ended."""
 
 
 @dataclass
@@ -232,12 +233,18 @@ class LockstepLoop:
                 raise _NodeDiedError(self._died(dead, number))
             time.sleep(_POLL_S)
             run.poll()
-        if error is None:
-            late = [n for n in run.done if run.codes.get(n) is None]
-            if late:
-                error = f"{', '.join(late)} did not end run {number} within {_END_GRACE_S:g} s"
-            elif failed := [n for n, c in run.codes.items() if c != 0]:
-                error = describe_exit(children[failed[0]], run.codes[failed[0]])
+        late = [n for n in run.done if run.codes.get(n) is None]
+        for name in late:
+            children[name].dump_stacks()
+        if late and error is None:
+            # A node stuck in a run that otherwise ended is replaced as a dead one is.
+            time.sleep(0.5)
+            raise _NodeDiedError(
+                f"node {', '.join(late)} did not end run {number} within {_END_GRACE_S:g} s "
+                f"(its threads' stacks are in its log under {self.log_dir})"
+            )
+        if error is None and (failed := [n for n, c in run.codes.items() if c != 0]):
+            error = describe_exit(children[failed[0]], run.codes[failed[0]])
         if error is not None:
             # A node that died meanwhile explains the failure better than its consequences.
             time.sleep(0.2)
@@ -332,3 +339,17 @@ def reusing_loops(log_dir: Path) -> Iterator[LoopPool]:
             with _ACTIVE_LOCK:
                 _ACTIVE = None
             pool.close()
+
+
+def keep_loops(log_dir: Path) -> LoopPool:
+    """Make a pool active for the rest of this process (a sweep worker); returns it.
+
+    Its loops end when the process exits (or when :meth:`LoopPool.close` is called); a pool
+    already active is returned as it is.
+    """
+    global _ACTIVE
+    with _ACTIVE_LOCK:
+        if _ACTIVE is None:
+            _ACTIVE = LoopPool(log_dir)
+            atexit.register(_ACTIVE.close)
+        return _ACTIVE

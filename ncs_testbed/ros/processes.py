@@ -89,6 +89,12 @@ class ChildProcess:
             with contextlib.suppress(OSError):
                 self.popen.stdin.close()
 
+    def dump_stacks(self) -> None:
+        """Ask a serving node to write its threads' stacks to its log (SIGUSR1)."""
+        if self.popen.poll() is None:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(self.popen.pid, signal.SIGUSR1)
+
     def log_tail(self, lines: int = 20) -> str:
         """The last lines of its combined stdout/stderr log."""
         try:
