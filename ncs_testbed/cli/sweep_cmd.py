@@ -1,4 +1,9 @@
-"""``ncs-testbed sweep``: the observed onset over a gain grid, against τ* and τ*_h."""
+"""``ncs-testbed sweep``: the observed onset over a grid, against τ* and τ*_h.
+
+``--grid`` is ``paper``, a CSV of kp,ki or a YAML grid over any parameter of a run
+(:mod:`ncs_testbed.experiments.grid`); ``--scheduler`` runs the points here (``local:N``, the
+default, a thread pool) or on a ``dask.distributed`` cluster (its scheduler's address).
+"""
 
 from __future__ import annotations
 
@@ -14,9 +19,10 @@ from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.values import bounded, positive_count
+from ncs_testbed.experiments.grid import load_points
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
-from ncs_testbed.experiments.sweep import load_grid, run_sweep
+from ncs_testbed.experiments.sweep import parse_scheduler, run_sweep
 from ncs_testbed.ros.lockstep_run import LockstepRunError
 from pi_controller.law import INTEGRATORS
 
@@ -28,12 +34,25 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sweep",
         help="the observed onset over a gain grid (document 000's Table), in parallel",
-        description="Run `ncs-testbed onset` (lockstep) at every point of a gain grid, in "
-        "parallel on separate ROS_DOMAIN_IDs. Points already in --out are skipped (resume).",
+        description="Run `ncs-testbed onset` (lockstep) at every point of a grid, in "
+        "parallel on separate ROS_DOMAIN_IDs, here or on a Dask cluster. Points already in "
+        "--out are skipped (resume). See docs/sweeps.md.",
     )
-    p.add_argument("--grid", default="paper", help="'paper' (5 × 30) or a CSV with kp,ki")
+    p.add_argument(
+        "--grid",
+        default="paper",
+        help="'paper' (5 × 30), a CSV with kp,ki, or a YAML grid (.yaml: axes and fixed values "
+        "of any run parameter, see config/grids/); the grid's values win over the options",
+    )
     p.add_argument(
         "--workers", type=positive_count, default=None, help="points side by side (CPU count)"
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="'local:N' (N points side by side here; the default, with --workers) or the "
+        "address of a dask.distributed scheduler (tcp://HOST:8786) whose workers run the points",
     )
     p.add_argument("--out", default="results/sweep", help="output folder (results/sweep)")
     p.add_argument("--motor", default="ayasun", help="motor preset (ayasun)")
@@ -59,19 +78,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Sweep, then the figures and the report."""
-    points = load_grid(args.grid)  # the options' types have checked every number's range
-    from ncs_testbed.experiments.report import write_sweep_report  # matplotlib only here
-
+    kind, n = parse_scheduler(args.scheduler)  # ValueError: exit 2 before anything runs
     base = RunSettings(
         motor=args.motor, rate_hz=1.0 / args.sample_period, integrator=args.integrator
     )
+    # The options' types have checked every number's range; the grid checks its own points.
+    points = load_points(args.grid, base)
+    from ncs_testbed.experiments.report import write_sweep_report  # matplotlib only here
+
     out = Path(args.out)
-    workers = args.workers or os.cpu_count() or 1
+    workers = (n if isinstance(n, int) else None) or args.workers or os.cpu_count() or 1
     stop = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     t0 = time.monotonic()
     try:
-        rows = run_sweep(points, out, base=base, workers=workers, rtol=args.rtol, stop=stop)
+        rows = run_sweep(
+            points,
+            out,
+            base=base,
+            workers=workers,
+            rtol=args.rtol,
+            stop=stop,
+            scheduler=args.scheduler if kind == "dask" else None,
+        )
         pair = None
         if not args.no_pair and not stop.is_set():
             settings = replace(base, kp=args.pair[0], ki=args.pair[1])

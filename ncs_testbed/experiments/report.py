@@ -149,18 +149,32 @@ def write_sweep_report(
     import numpy as np
 
     from ncs_testbed.experiments.figures import plot_margin_table
+    from ncs_testbed.experiments.grid import PARAMETERS
+
+    # The grid's parameters besides the gains (a YAML grid's motor, delay model, ...).
+    params = [k for k in PARAMETERS if k not in ("kp", "ki") and any(k in r for r in rows)]
+
+    def text(v: object) -> str:
+        return f"{v:g}" if isinstance(v, float) else str(v)
+
+    def label(r: dict) -> str:
+        return ", ".join(
+            [f"Kp = {r['kp']:g}", f"Ki = {r['ki']:g}"] + [f"{k} = {text(r.get(k))}" for k in params]
+        )
 
     kps = sorted({r["kp"] for r in rows})
     kis = sorted({r["ki"] for r in rows})
-    grids = {k: np.full((len(kps), len(kis)), np.nan) for k in ("tau_star", "tau_star_sampled",
-                                                                 "tau_observed")}  # fmt: skip
-    for r in rows:
-        i, j = kps.index(r["kp"]), kis.index(r["ki"])
-        for k, g in grids.items():
-            v = r.get(k)
-            g[i, j] = v if isinstance(v, (int, float)) else np.nan
-    files = {
-        "margin_table": plot_margin_table(
+    files = {}
+    # The Table as curves, where the gains alone name the points.
+    if len({(r["kp"], r["ki"]) for r in rows}) == len(rows):
+        grids = {k: np.full((len(kps), len(kis)), np.nan) for k in ("tau_star", "tau_star_sampled",
+                                                                     "tau_observed")}  # fmt: skip
+        for r in rows:
+            i, j = kps.index(r["kp"]), kis.index(r["ki"])
+            for k, g in grids.items():
+                v = r.get(k)
+                g[i, j] = v if isinstance(v, (int, float)) else np.nan
+        files["margin_table"] = plot_margin_table(
             out_dir / "margin_table.png",
             kps,
             kis,
@@ -169,7 +183,6 @@ def write_sweep_report(
             grids["tau_observed"],
             title=title or "Observed onset (markers) against τ* and τ*_h (lines)",
         )
-    }
     pair_files = write_onset_report(pair, out_dir / "pair") if pair is not None else {}
     ok = [r for r in rows if isinstance(r.get("tau_observed"), (int, float))]
     failed = [r for r in rows if r.get("error")]
@@ -192,26 +205,53 @@ def write_sweep_report(
         minutes = sum(r.get("wall_time_s") or 0 for r in rows) / 60
         lines += [
             f"- Largest |τ_obs − τ*_h| / τ*_h: **{gap:.2e} %** "
-            f"(Kp = {worst['kp']:g}, Ki = {worst['ki']:g}); the tolerance is 0.05 %.",
+            f"({label(worst)}); the tolerance is 0.05 %.",
             f"- Largest |ω_obs − ω_c| / ω_c: **{gap_w:.3f} %** "
-            f"(Kp = {worst_w['kp']:g}, Ki = {worst_w['ki']:g}); the tolerance is 0.5 %.",
+            f"({label(worst_w)}); the tolerance is 0.5 %.",
             f"- Largest |ω_obs − ω_h| / ω_h (the sampled loop's own crossing frequency): "
-            f"**{gap_h:.2e} %** (Kp = {worst_h['kp']:g}, Ki = {worst_h['ki']:g}).",
+            f"**{gap_h:.2e} %** ({label(worst_h)}).",
             f"- Wall time of the points: {minutes:.1f} min in total (summed over points that "
             "ran side by side).",
         ]
-    lines += [
-        "",
-        "![margin table](margin_table.png)",
-        "",
-        "τ against Ki for each Kp: the continuous margin τ* of document 000 (its Table, lines), "
-        "the sampled-data margin τ*_h of the loop as run (dashed), and the observed onsets "
-        "(markers). The table itself is `sweep.csv`.",
-        "",
-    ]
+    if "margin_table" in files:
+        lines += [
+            "",
+            "![margin table](margin_table.png)",
+            "",
+            "τ against Ki for each Kp: the continuous margin τ* of document 000 (its Table, "
+            "lines), the sampled-data margin τ*_h of the loop as run (dashed), and the observed "
+            "onsets (markers). The table itself is `sweep.csv`.",
+            "",
+        ]
+    if params:
+        head = ["Kp", "Ki", *params, "τ*", "τ*_h", "τ_obs", "τ_obs vs τ*_h", "ω_obs", "runs"]
+        lines += [
+            "",
+            "## Every point",
+            "",
+            "The table itself is `sweep.csv` (every grid parameter is a column).",
+            "",
+            "| " + " | ".join(head) + " |",
+            "|" + "---|" * len(head),
+        ]
+        for r in rows:
+            omega = r.get("omega_observed")
+            cells = [
+                f"{r['kp']:g}",
+                f"{r['ki']:g}",
+                *(text(r.get(k, "")) for k in params),
+                _ms(r.get("tau_star")),
+                _ms(r.get("tau_star_sampled")),
+                _ms(r.get("tau_observed")) if not r.get("error") else "no onset",
+                pct(r.get("rel_diff_tau_star_sampled")),
+                f"{omega:.3f} rad/s" if isinstance(omega, (int, float)) else "n/a",
+                str(r.get("runs") if r.get("runs") is not None else ""),
+            ]
+            lines.append("| " + " | ".join(cells) + " |")
+        lines.append("")
     if failed:
         lines += ["## Points without an onset", ""]
-        lines += [f"- Kp = {r['kp']:g}, Ki = {r['ki']:g}: {r['error']}" for r in failed]
+        lines += [f"- {label(r)}: {r['error']}" for r in failed]
         lines.append("")
     if pair_files:
         s = pair.settings

@@ -13,7 +13,10 @@ cycle, whose "σ" is near 0 (or, fitted across the transition, anything). So the
 at the first speed sample that a clipped command acted on (:func:`clipped_samples`).
 
 The delay τ is split evenly over the two relays, in integer nanoseconds (τ_B = ⌊τ/2⌉ ns,
-τ_F = τ − τ_B), so the loop's total delay is exactly the τ asked for, to the ns.
+τ_F = τ − τ_B), so the loop's total delay is exactly the τ asked for, to the ns. A delay model
+other than ``constant`` (:attr:`RunSettings.delay_model`) draws each message's delay around
+the relay's share as its mean, so τ stays the searched total mean delay; a loss model drops
+messages on both relays; both draw from the relays' seeds (:attr:`RunSettings.seed`).
 """
 
 from __future__ import annotations
@@ -30,9 +33,19 @@ from ncs_nodekit.status_names import MOTOR, field_name
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
 from ncs_testbed.recording.arrays import load
-from ncs_testbed.spec import LoopSpec, RelaySpec
+from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 
-__all__ = ["RunOutcome", "RunSettings", "clipped_samples", "run_at_delay", "split_delay_ns"]
+__all__ = [
+    "JITTER_MODELS",
+    "RunOutcome",
+    "RunSettings",
+    "clipped_samples",
+    "run_at_delay",
+    "split_delay_ns",
+]
+
+JITTER_MODELS = ("constant", "uniform", "normal")
+"""The relays' delay models a run can have around its searched delay (see RunSettings)."""
 
 _STATE = "/motor/state"
 _COMMAND = "/motor/command"
@@ -64,9 +77,63 @@ class RunSettings:
     # Only a mode in this band (rad/s) counts as the onset mode: about the predicted crossing
     # frequency (set by onset.with_duration). None: any oscillatory mode.
     omega_band: tuple[float, float] | None = None
+    # The relays' delay model around each relay's share of the searched delay (its mean):
+    # "constant"; "uniform" on share ± jitter (the half-width is narrowed to the share where
+    # it would reach below 0, so the mean stays the share); "normal" with mean share and
+    # standard deviation jitter, truncated at 0 (redrawn; its mean then lies above the share).
+    delay_model: str = "constant"
+    jitter: float = 0.0  # s
+    # The relays' loss model and its parameters, as the delay_relay node names them.
+    loss_model: str = "none"
+    loss_p: float = 0.0
+    ge_p_good_to_bad: float = 0.0
+    ge_p_bad_to_good: float = 1.0
+    ge_loss_good: float = 0.0
+    ge_loss_bad: float = 1.0
+    # Seeds of the relays' draws: 2·seed (feedback) and 2·seed + 1 (feedforward).
+    seed: int = 0
+    # Lockstep: the ROS_DOMAIN_ID of every run (None: any free one). Taken by another run at
+    # the time, the run falls back to any free domain.
+    domain: int | None = None
+
+    def relay(self, delay_ns: int, seed: int) -> RelaySpec:
+        """The RelaySpec of one relay whose share of the delay is ``delay_ns`` (ns)."""
+        share = delay_ns * 1e-9
+        if self.delay_model not in JITTER_MODELS:
+            raise SpecError(
+                f"delay_model must be one of {', '.join(JITTER_MODELS)}, got {self.delay_model!r}"
+            )
+        if not (isinstance(self.jitter, (int, float)) and 0.0 <= self.jitter < math.inf):
+            raise SpecError(f"jitter must be a finite number of s >= 0, got {self.jitter!r}")
+        delay: dict[str, Any] = {"delay_model": self.delay_model, "delay": share}
+        if self.delay_model == "uniform":
+            half = min(float(self.jitter), share)
+            delay.update(delay_low=share - half, delay_high=share + half)
+        elif self.delay_model == "normal":
+            delay.update(delay_mean=share, delay_std=float(self.jitter), delay_min=0.0)
+        return RelaySpec(
+            **delay,
+            loss_model=self.loss_model,
+            loss_p=self.loss_p,
+            ge_p_good_to_bad=self.ge_p_good_to_bad,
+            ge_p_bad_to_good=self.ge_p_bad_to_good,
+            ge_loss_good=self.ge_loss_good,
+            ge_loss_bad=self.ge_loss_bad,
+            seed=seed,
+        )
 
     def spec(self, delay_s: float, record: Path) -> LoopSpec:
-        """The LoopSpec of a run at total delay ``delay_s`` (s), recorded to ``record``."""
+        """The LoopSpec of a run at total delay ``delay_s`` (s), recorded to ``record``.
+
+        Raises
+        ------
+        ncs_testbed.spec.SpecError
+            For a delay model or seed the relays cannot have.
+        """
+        if not (isinstance(self.seed, int) and not isinstance(self.seed, bool)):
+            raise SpecError(f"seed must be an integer, got {self.seed!r}")
+        if not 0 <= self.seed < 2**30:
+            raise SpecError(f"seed must be in [0, 2^30), got {self.seed}")
         tau_b, tau_f = split_delay_ns(delay_s)
         return LoopSpec(
             kp=self.kp,
@@ -79,8 +146,8 @@ class RunSettings:
             v_max=self.v_max,
             time_mode=self.time_mode,
             duration=self.duration,
-            feedback=RelaySpec(delay=tau_b * 1e-9, seed=0),
-            feedforward=RelaySpec(delay=tau_f * 1e-9, seed=1),
+            feedback=self.relay(tau_b, 2 * self.seed),
+            feedforward=self.relay(tau_f, 2 * self.seed + 1),
             record=str(record),
         )
 
@@ -234,9 +301,15 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
     t0 = time.monotonic()
     rtf = None
     if settings.time_mode == "lockstep":
+        from ncs_testbed.ros.environment import DomainError
         from ncs_testbed.ros.lockstep_run import run_lockstep
 
-        result = run_lockstep(spec, out_dir)
+        try:
+            result = run_lockstep(spec, out_dir, domain=settings.domain)
+        except DomainError:
+            if settings.domain is None:
+                raise
+            result = run_lockstep(spec, out_dir)
         start_ns = 0
         rtf = result.report.get("real_time_factor")
     else:
