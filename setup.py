@@ -31,7 +31,8 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", glob("config/*")),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/config/grids", glob("config/grids/*.yaml")),
         (f"share/{PACKAGE}/launch", glob("launch/*.launch.py")),
         # The nodes, in the layout `ros2 run ncs_testbed <exe>` searches, and only there: pip
         # ignores setup.cfg's install_scripts, so console scripts could not land here.

@@ -141,7 +141,7 @@ def dask_results(
                 run_on_worker, settings, str(folder), rtol, key=f"ncs-point-{point.key}-{run}"
             )
             futures[fut] = (point, settings)
-        for fut in as_completed(list(futures)):
+        for fut in as_completed(list(futures), loop=client.loop):
             point, settings = futures.pop(fut)
             try:
                 row = fut.result()

@@ -295,6 +295,8 @@ def _load_yaml(path: Path) -> list[GridPoint]:
         # A zipped axis: every entry a mapping of the same parameters.
         names = None
         entries = []
+        if not isinstance(values[0], Mapping):
+            claim(axis, where)  # a list of plain values: then the axis must be a parameter
         for i, entry in enumerate(values):
             if not isinstance(entry, Mapping) or not entry:
                 raise GridError(
