@@ -39,7 +39,8 @@ def test_axes_are_a_cartesian_product_with_zipped_and_fixed_values(tmp_path):
     assert last == {"kp": 0.5, "ki": 2.0, "motor": "lab-3", "seed": 7,
                     "delay_model": "uniform", "jitter": 0.001}  # fmt: skip
     assert points[0].names[:2] == ("kp", "ki")
-    assert isinstance(first["ki"], float) and isinstance(first["seed"], int)
+    assert isinstance(first["ki"], float)
+    assert isinstance(first["seed"], int)
     assert len({p.key for p in points}) == len(points)
 
 

@@ -62,7 +62,8 @@ def test_rows_carry_every_grid_parameter_and_a_point_resumes(tmp_path, grid, mon
     out = tmp_path / "out"
     seen: list[str] = []
     rows = run_sweep(grid, out, workers=2, progress=seen.append)
-    assert len(calls) == 4 and len(rows) == 4
+    assert len(calls) == 4
+    assert len(rows) == 4
     assert sorted(seen) == sorted(p.key for p in grid)
     table = _table(out)
     assert list(table[0]) == list(columns(grid[0].names))
@@ -70,12 +71,14 @@ def test_rows_carry_every_grid_parameter_and_a_point_resumes(tmp_path, grid, mon
     assert [(r["motor"], r["kp"]) for r in table] == [
         ("ayasun", "0.3"), ("ayasun", "0.5"), ("lab-3", "0.3"), ("lab-3", "0.5"),
     ]  # fmt: skip
-    assert {(r["delay_model"], r["jitter"], r["seed"]) for r in table} == {("normal", "0.0005", "4")}
+    fixed = {(r["delay_model"], r["jitter"], r["seed"]) for r in table}
+    assert fixed == {("normal", "0.0005", "4")}
     assert "σ did not change sign" in table[3]["error"]
     # Each point's file has its row; the runs were given the grid's delay model and seed.
     d = json.loads((out / "points" / grid[0].key / "onset.json").read_text())
     assert d["seen"] == ["normal", 0.0005, 4]
-    assert d["motor"] == "ayasun" and d["tau_observed"] == pytest.approx(0.004)
+    assert d["motor"] == "ayasun"
+    assert d["tau_observed"] == pytest.approx(0.004)
     # Run again: every point is done, nothing runs, the same table comes back.
     calls.clear()
     again = run_sweep(grid, out, workers=2, progress=seen.append)
@@ -126,7 +129,8 @@ def test_the_command_refuses_a_bad_grid_or_scheduler_before_any_run(
     bad.write_text("axes: {motors: [lab-1]}\n")
     layout = tmp_path / "layout.yaml"
     layout.write_text("axes: {kp: [1.0]}\nfixed: {layout: '1:1:0.01'}\n")
-    argv = [{"GRID_WITH_BAD_KEY": str(bad), "GRID_WITH_LAYOUT": str(layout)}.get(a, a) for a in argv]
+    files = {"GRID_WITH_BAD_KEY": str(bad), "GRID_WITH_LAYOUT": str(layout)}
+    argv = [files.get(a, a) for a in argv]
     code = main(["sweep", *argv, "--out", str(tmp_path / "o")])
     assert code == 2
     err = capsys.readouterr().err
