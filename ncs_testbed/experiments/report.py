@@ -151,8 +151,11 @@ def write_sweep_report(
     from ncs_testbed.experiments.figures import plot_margin_table
     from ncs_testbed.experiments.grid import PARAMETERS
 
-    # The grid's parameters besides the gains (a YAML grid's motor, delay model, ...).
-    params = [k for k in PARAMETERS if k not in ("kp", "ki") and any(k in r for r in rows)]
+    # The run parameters besides the gains (a YAML grid's motor, delay model, ...): those that
+    # vary are columns of the report's table, those that do not are said once.
+    present = [k for k in PARAMETERS if k not in ("kp", "ki") and any(k in r for r in rows)]
+    params = [k for k in present if len({json.dumps(r.get(k)) for r in rows}) > 1]
+    same = [k for k in present if k not in params]
 
     def text(v: object) -> str:
         return f"{v:g}" if isinstance(v, float) else str(v)
@@ -198,6 +201,8 @@ def write_sweep_report(
         "(lockstep unless stated), each recorded to MCAP.",
         "",
     ]
+    if same and rows:
+        lines += ["Every point: " + ", ".join(f"{k} = {text(rows[0].get(k))}" for k in same), ""]
     if worst is not None:
         gap = abs(worst["rel_diff_tau_star_sampled"]) * 100
         gap_w = abs(worst_w["rel_diff_omega_c"]) * 100

@@ -1,4 +1,8 @@
-"""Two "hosts" on one machine: a pair of network namespaces joined by a veth pair.
+"""Several "hosts" on one machine: network namespaces joined by veth pairs.
+
+:func:`namespace_pair` makes two namespaces joined by one veth pair; :func:`namespace_star`
+makes a hub namespace joined to each of several leaf namespaces by a veth pair of its own (a
+scheduler in the hub, a worker in each leaf: the leaves reach the hub, not each other).
 
 Each namespace holds one end of the veth, with an address of a private /30 that exists only
 inside the two namespaces, so nothing this module sets up can send traffic anywhere else. A
@@ -28,7 +32,14 @@ import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 
-__all__ = ["NamespacePair", "NetnsError", "namespace_pair", "netns_unavailable_reason"]
+__all__ = [
+    "NamespacePair",
+    "NamespaceStar",
+    "NetnsError",
+    "namespace_pair",
+    "namespace_star",
+    "netns_unavailable_reason",
+]
 
 # Private /30 used inside the namespaces only: .1 in the first, .2 in the second. Every pair
 # lives in namespaces of its own, so pairs that exist at the same time do not conflict.
@@ -157,15 +168,18 @@ class NamespacePair:
         }
 
 
-def _configure(name: str, address: str) -> None:
+def _configure(
+    name: str, address: str, interface: str = _INTERFACE, *, multicast_route: bool = True
+) -> None:
     """Address, bring up and route multicast on the veth end and lo inside ``name``."""
-    _ip_checked("-n", name, "addr", "add", f"{address}/{_PREFIX_LENGTH}", "dev", _INTERFACE)
+    _ip_checked("-n", name, "addr", "add", f"{address}/{_PREFIX_LENGTH}", "dev", interface)
     # lo: DDS participants in the same namespace also talk over loopback.
     _ip_checked("-n", name, "link", "set", "dev", "lo", "up")
-    _ip_checked("-n", name, "link", "set", "dev", _INTERFACE, "multicast", "on", "up")
-    # SPDP discovery is multicast (239.255.0.1); without this route a socket that does not
-    # choose its multicast interface itself gets ENETUNREACH (there is no default route).
-    _ip_checked("-n", name, "route", "add", _MULTICAST, "dev", _INTERFACE)
+    _ip_checked("-n", name, "link", "set", "dev", interface, "multicast", "on", "up")
+    if multicast_route:
+        # SPDP discovery is multicast (239.255.0.1); without this route a socket that does not
+        # choose its multicast interface itself gets ENETUNREACH (there is no default route).
+        _ip_checked("-n", name, "route", "add", _MULTICAST, "dev", interface)
 
 
 def _delete(names: list[str]) -> list[str]:
@@ -233,6 +247,119 @@ def namespace_pair(tag: str = "ncs") -> Iterator[NamespacePair]:
         yield pair
     except BaseException:
         # Best effort: the error that got us here matters more than a failed deletion.
+        _delete(created)
+        raise
+    failures = _delete(created)
+    if failures:
+        raise NetnsError("could not delete network namespaces: " + "; ".join(failures))
+
+
+@dataclass(frozen=True)
+class NamespaceStar:
+    """A hub namespace joined to each leaf namespace by a veth pair of its own.
+
+    Leaf k (from 0) and the hub share the private /30 ``10.213.<k+1>.0``: the hub's end,
+    ``ncs<k+1>``, is ``.1``, the leaf's end, ``ncs0``, is ``.2``. The hub does not forward, so
+    the leaves reach the hub and not each other.
+
+    Attributes
+    ----------
+    hub : str
+        The hub's namespace name.
+    leaves : tuple of str
+        The leaves' namespace names.
+    hub_addresses : tuple of str
+        The hub's IPv4 address on the link to each leaf.
+    leaf_addresses : tuple of str
+        Each leaf's IPv4 address.
+    """
+
+    hub: str
+    leaves: tuple[str, ...]
+    hub_addresses: tuple[str, ...]
+    leaf_addresses: tuple[str, ...]
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every namespace name, the hub first."""
+        return (self.hub, *self.leaves)
+
+    def exec_prefix(self, namespace: str) -> list[str]:
+        """Command prefix that runs a program inside ``namespace``."""
+        if namespace not in self.names:
+            raise ValueError(f"{namespace!r} is not one of {self.names}")
+        return ["ip", "netns", "exec", namespace]
+
+    def inode(self, namespace: str) -> int:
+        """Inode of the namespace; equals ``os.stat(f"/proc/{pid}/ns/net").st_ino`` of members."""
+        if namespace not in self.names:
+            raise ValueError(f"{namespace!r} is not one of {self.names}")
+        return os.stat(f"/run/netns/{namespace}").st_ino
+
+    def link_statistics(self, leaf: str) -> dict[str, int]:
+        """Packet and byte counters of ``leaf``'s end of its link to the hub (``rx_packets``...)."""
+        if leaf not in self.leaves:
+            raise ValueError(f"{leaf!r} is not one of {self.leaves}")
+        out = _ip_checked("-n", leaf, "-j", "-s", "link", "show", "dev", _INTERFACE)
+        stats = json.loads(out)[0]["stats64"]
+        return {
+            f"{direction}_{key}": int(stats[direction][key])
+            for direction in ("rx", "tx")
+            for key in ("packets", "bytes")
+        }
+
+
+@contextlib.contextmanager
+def namespace_star(count: int = 2, tag: str = "ncs") -> Iterator[NamespaceStar]:
+    """Create a hub and ``count`` leaf namespaces, each leaf joined to the hub; delete them after.
+
+    The names are ``<tag>-<pid>-<n>-hub`` and ``...-<k>`` (k = 1..count), unique on the machine
+    as :func:`namespace_pair`'s are. Stop the processes in them before the block ends.
+
+    Parameters
+    ----------
+    count : int
+        Number of leaves, 1..250.
+    tag : str
+        Prefix of the namespace names.
+
+    Yields
+    ------
+    NamespaceStar
+
+    Raises
+    ------
+    NetnsError
+        If a namespace cannot be created, configured or deleted (as :func:`namespace_pair`).
+    ValueError
+        For a ``count`` outside 1..250.
+    """
+    if not (isinstance(count, int) and 1 <= count <= 250):
+        raise ValueError(f"count must be an int in 1..250, got {count!r}")
+    stem = f"{tag}-{os.getpid()}-{next(_counter)}"
+    star = NamespaceStar(
+        hub=f"{stem}-hub",
+        leaves=tuple(f"{stem}-{k}" for k in range(1, count + 1)),
+        hub_addresses=tuple(f"10.213.{k}.1" for k in range(1, count + 1)),
+        leaf_addresses=tuple(f"10.213.{k}.2" for k in range(1, count + 1)),
+    )
+    created: list[str] = []
+    try:
+        for name in star.names:
+            _ip_checked("netns", "add", name)
+            created.append(name)
+        for k, leaf in enumerate(star.leaves, start=1):
+            hub_end = f"ncs{k}"
+            # Both ends created inside their namespaces, as for a pair.
+            _ip_checked(
+                "link", "add", hub_end, "netns", star.hub,
+                "type", "veth", "peer", "name", _INTERFACE, "netns", leaf,
+            )  # fmt: skip
+            # The hub has one link per leaf: no single interface for multicast to take.
+            _configure(star.hub, star.hub_addresses[k - 1], hub_end, multicast_route=False)
+            _configure(leaf, star.leaf_addresses[k - 1])
+        yield star
+    except BaseException:
         _delete(created)
         raise
     failures = _delete(created)
