@@ -262,7 +262,7 @@ def _load_yaml(path: Path) -> list[GridPoint]:
         if name in _STRUCTURE_KEYS:
             raise GridError(
                 f"{path}: {where}: structure layouts are not a sweep axis yet (the sweep runs "
-                "the motor loop); sweep a structure with `ncs-testbed structure-onset` per layout"
+                "the motor loop); find a structure's onset per layout (experiments.structure_onset)"
             )
         if name not in PARAMETERS:
             raise GridError(
