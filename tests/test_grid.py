@@ -67,6 +67,7 @@ def test_axes_are_a_cartesian_product_with_zipped_and_fixed_values(tmp_path):
         ("axes: {kp: [1, 1.0]}\n", "appears twice"),
         ("axes: {kp: [1]}\ngains: {}\n", "unknown key 'gains'"),
         ("axes: {}\n", "'axes' must be a non-empty mapping"),
+        ("description: [1]\naxes: {kp: [1]}\n", "'description' must be a string"),
         ("[1, 2]\n", "a grid is a mapping"),
         ("axes: {kp: [1]\n", "not valid YAML"),
         ("axes: {layout: ['1:1:0.01']}\n", "structure layouts are not a sweep axis yet"),

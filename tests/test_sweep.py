@@ -179,3 +179,21 @@ def test_an_unreachable_scheduler_is_an_error(tmp_path, grid, monkeypatch):
     with pytest.raises(OSError, match="cannot reach the Dask scheduler"):
         # Port 9 (discard) on loopback: nothing listens, the connection is refused at once.
         run_sweep(grid[:1], tmp_path, scheduler="tcp://127.0.0.1:9")
+
+
+def test_a_stopped_sweep_keeps_what_finished_and_resumes_the_rest(tmp_path, grid, monkeypatch):
+    import threading
+
+    stop = threading.Event()
+
+    def fake(settings, out, rtol):
+        stop.set()  # as if Ctrl-C came during the first point
+        return _fake_point(settings, out, rtol)
+
+    monkeypatch.setattr(sweep, "run_point", fake)
+    rows = run_sweep(grid, tmp_path, workers=1, stop=stop, progress=lambda _: None)
+    # One worker: the first point ran, the others were never started (and are not rows).
+    assert len(rows) == 1
+    assert len(list(tmp_path.glob("points/*/onset.json"))) == 1
+    monkeypatch.setattr(sweep, "run_point", _fake_point)
+    assert len(run_sweep(grid, tmp_path, workers=2, progress=lambda _: None)) == 4

@@ -248,6 +248,8 @@ def _load_yaml(path: Path) -> list[GridPoint]:
     for key in doc:
         if key not in ("axes", "fixed", "description"):
             raise GridError(f"{path}: unknown key {key!r} (a grid has axes, fixed, description)")
+    if not isinstance(doc.get("description", ""), str):
+        raise GridError(f"{path}: 'description' must be a string")
     axes = doc.get("axes")
     if not isinstance(axes, Mapping) or not axes:
         raise GridError(f"{path}: 'axes' must be a non-empty mapping of axis name → values")

@@ -100,6 +100,8 @@ def _local(
             fut = pool.submit(_run_point, settings, settings.kp, settings.ki, folder, rtol)
             futures[fut] = point
         for fut in as_completed(futures):
+            if fut.cancelled():  # not started before a stop: no result, the point stays to do
+                continue
             yield futures[fut], fut.result()
             if stop is not None and stop.is_set():
                 for other in futures:
