@@ -197,3 +197,29 @@ def test_a_stopped_sweep_keeps_what_finished_and_resumes_the_rest(tmp_path, grid
     assert len(list(tmp_path.glob("points/*/onset.json"))) == 1
     monkeypatch.setattr(sweep, "run_point", _fake_point)
     assert len(run_sweep(grid, tmp_path, workers=2, progress=lambda _: None)) == 4
+
+
+def test_a_run_whose_domain_is_taken_falls_back_to_any_free_one(tmp_path, monkeypatch):
+    import ncs_testbed.ros.lockstep_run as lockstep_run
+    from ncs_testbed.experiments.runner import run_at_delay
+    from ncs_testbed.ros.environment import DomainError
+
+    asked = []
+
+    class StartedError(Exception):
+        """Where the fake run stops: the test needs only the domains asked for."""
+
+    def fake(spec, out_dir, *, domain=None, **kwargs):
+        asked.append(domain)
+        if domain is not None:
+            raise DomainError(f"ROS_DOMAIN_ID {domain} is held by another run")
+        raise StartedError
+
+    monkeypatch.setattr(lockstep_run, "run_lockstep", fake)
+    with pytest.raises(StartedError):
+        run_at_delay(RunSettings(domain=17), 0.04, tmp_path)
+    assert asked == [17, None]
+    asked.clear()
+    with pytest.raises(StartedError):
+        run_at_delay(RunSettings(), 0.04, tmp_path)
+    assert asked == [None]
