@@ -86,9 +86,16 @@ def reference(grid, tmp_path_factory) -> list[dict[str, str]]:
 
 
 def _start(log: Path, argv: list[str], prefix: list[str] = ()) -> subprocess.Popen:
+    # A worker takes a task only when it has a free thread (saturation 1.0, not Dask's 1.1):
+    # two points on two single-threaded workers then go one to each.
+    env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION": "1.0"}
     with log.open("wb") as f:
         return subprocess.Popen(
-            [*prefix, *argv], stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL
+            [*prefix, *argv],
+            stdout=f,
+            stderr=subprocess.STDOUT,
+            stdin=subprocess.DEVNULL,
+            env=env,
         )
 
 
