@@ -6,8 +6,9 @@ alone), its loop's processes reused between runs (the default) and, with ``--fre
 started for every run (``--fresh-processes``). Targets: the search alone ≤ 12 s; the main job,
 figures included, ≤ 20 s.
 
-``grid``: ``ncs-testbed sweep --grid paper`` (150 points, 2 workers by default), timed. Target:
-≤ 45 min on 2 cores. It takes that long: run it on its own (``--grid``).
+``grid``: ``ncs-testbed sweep --grid paper`` (150 points; the sweep's default workers, one
+point at a time on 2 cores, or ``--grid-workers N``), timed. Target: ≤ 10 min on 2 cores. Run
+it on its own (``--grid``).
 
 Both print the wall times, the runs used and the largest |τ_obs − τ*_h| / τ*_h.
 
@@ -29,7 +30,7 @@ from pathlib import Path
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
 ONE_TARGET_S = 12.0
 MAIN_JOB_TARGET_S = 20.0
-GRID_TARGET_MIN = 45.0
+GRID_TARGET_MIN = 10.0
 
 
 def _onset(out: Path, figures: bool, fresh: bool) -> tuple[float, dict]:
@@ -71,10 +72,12 @@ def bench_one(repeats: int, base: Path, fresh_too: bool) -> None:
         )
 
 
-def bench_grid(out: Path) -> None:
+def bench_grid(out: Path, workers: int | None) -> None:
     """Run the paper grid and print its time and its largest gap."""
+    argv = [EXE, "sweep", "--grid", "paper", "--out", str(out)]
+    argv += ["--workers", str(workers)] if workers else []
     t0 = time.monotonic()
-    done = subprocess.run([EXE, "sweep", "--grid", "paper", "--out", str(out)], check=False)
+    done = subprocess.run(argv, check=False)
     minutes = (time.monotonic() - t0) / 60
     with (out / "sweep.csv").open() as f:
         rows = list(csv.DictReader(f))
@@ -92,7 +95,8 @@ def main() -> None:
     """Parse the options and run the benchmarks."""
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--repeats", type=int, default=2)
-    p.add_argument("--grid", action="store_true", help="also sweep the paper grid (~35–45 min)")
+    p.add_argument("--grid", action="store_true", help="also sweep the paper grid (~10–15 min)")
+    p.add_argument("--grid-workers", type=int, default=None, help="the sweep's --workers")
     p.add_argument("--fresh", action="store_true", help="also with fresh processes per run")
     p.add_argument("--out", default=None, help="keep the outputs here (default: a temp dir)")
     args = p.parse_args()
@@ -100,7 +104,7 @@ def main() -> None:
         base = Path(args.out or tmp)
         bench_one(args.repeats, base, args.fresh)
         if args.grid:
-            bench_grid(base / "grid")
+            bench_grid(base / "grid", args.grid_workers)
 
 
 if __name__ == "__main__":

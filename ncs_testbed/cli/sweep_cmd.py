@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import signal
 import sys
 import threading
@@ -19,6 +18,7 @@ from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.values import bounded, positive_count
+from ncs_testbed.experiments.capacity import default_workers
 from ncs_testbed.experiments.grid import load_points
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
@@ -45,7 +45,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "of any run parameter, see config/grids/); the grid's values win over the options",
     )
     p.add_argument(
-        "--workers", type=positive_count, default=None, help="points side by side (CPU count)"
+        "--workers", type=positive_count, default=None, help="points side by side (1 per 2 CPUs)"
     )
     p.add_argument(
         "--scheduler",
@@ -87,7 +87,7 @@ def run(args: argparse.Namespace) -> int:
     from ncs_testbed.experiments.report import write_sweep_report  # matplotlib only here
 
     out = Path(args.out)
-    workers = (n if isinstance(n, int) else None) or args.workers or os.cpu_count() or 1
+    workers = (n if isinstance(n, int) else None) or args.workers or default_workers()
     stop = threading.Event()
     previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
     t0 = time.monotonic()

@@ -4,7 +4,10 @@
 each point's row as it finishes, to :func:`ncs_testbed.experiments.sweep.run_sweep`, which
 writes the table, the point files and the progress bar exactly as for the local pool. A worker
 runs a point with :func:`run_on_worker`, which calls the sweep's single per-point entry point
-:func:`ncs_testbed.experiments.point.run_point` (where a persistent loop per worker can plug in).
+:func:`ncs_testbed.experiments.point.run_point`. In lockstep each worker thread keeps one loop
+of node processes, in its domain, for every point it runs (:func:`~ncs_testbed.ros.
+lockstep_loop.keep_loops`; their logs in ``ncs_testbed-worker-<pid>`` under the temporary
+folder), ended when the worker exits.
 
 ROS domains: each worker process reserves, on its first point, one ROS_DOMAIN_ID per thread
 (:func:`worker_domains`), with a lock file per domain in a folder of its own, held for the
@@ -100,6 +103,11 @@ def run_on_worker(settings: RunSettings, out: str, rtol: float) -> dict[str, Any
     """
     worker_domains()
     assert _free is not None
+    if settings.time_mode == "lockstep":
+        # The worker's loops (one per thread, in its domain) serve every point it runs.
+        from ncs_testbed.ros.lockstep_loop import keep_loops
+
+        keep_loops(_RESERVATIONS.parent / f"ncs_testbed-worker-{os.getpid()}")
     domain = _free.get()
     try:
         row = run_point(replace(settings, domain=domain), Path(out), rtol)

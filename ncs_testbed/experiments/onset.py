@@ -219,6 +219,9 @@ def find_onset(
         from ncs_testbed.ros.lockstep_loop import reusing_loops
 
         pool_of_loops = loops.enter_context(reusing_loops(out_dir / "loops"))
+    # A sweep's pool serves every point: count what happened during this search only.
+    starts0 = pool_of_loops.starts if pool_of_loops is not None else 0
+    events0 = len(pool_of_loops.events) if pool_of_loops is not None else 0
     try:
         # In lockstep τ*_h describes the loop exactly as it runs: two runs astride it, 0.8·rtol
         # apart, settle the onset when it is right, and cost two runs when it is not.
@@ -237,8 +240,8 @@ def find_onset(
         raise OnsetError(str(exc)) from None
     finally:
         pool.shutdown(wait=True)
-        starts = pool_of_loops.starts if pool_of_loops is not None else None
-        events = pool_of_loops.events if pool_of_loops is not None else []
+        starts = pool_of_loops.starts - starts0 if pool_of_loops is not None else None
+        events = pool_of_loops.events[events0:] if pool_of_loops is not None else []
         loops.close()
     if starts is None and settings.time_mode == "lockstep":
         starts = len(runs) + len(extra)

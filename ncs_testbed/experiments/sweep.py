@@ -19,6 +19,7 @@ an interrupted sweep resumes where it stopped.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
@@ -191,19 +192,26 @@ def run_sweep(
                 pass  # a file cut by a crash: run the point again
         jobs.append((point, point.settings(base), folder))
     bar = _Progress(len(grid), len(results))
+    loops = contextlib.ExitStack()
     if kind == "local":
+        if base.time_mode == "lockstep":
+            # One set of node processes per worker thread, kept for the whole sweep.
+            from ncs_testbed.ros.lockstep_loop import reusing_loops
+
+            loops.enter_context(reusing_loops(out_dir / "loops"))
         stream = _local(jobs, n if isinstance(n, int) else workers, rtol, stop)
     else:
         from ncs_testbed.experiments.cluster import dask_results
 
         stream = dask_results(str(n), jobs, rtol, stop)
-    for point, result in stream:
-        # Collected in this thread only, as the points finish: no lock needed.
-        row = {**result, **point.as_dict()}  # the grid's own values, exactly as given
-        _write_json(out_dir / "points" / point.key / "onset.json", row)
-        results[point] = row
-        _write_table(out_dir, [results[p] for p in grid if p in results], cols)
-        (progress or bar.update)(point.key)
+    with loops:
+        for point, result in stream:
+            # Collected in this thread only, as the points finish: no lock needed.
+            row = {**result, **point.as_dict()}  # the grid's own values, exactly as given
+            _write_json(out_dir / "points" / point.key / "onset.json", row)
+            results[point] = row
+            _write_table(out_dir, [results[p] for p in grid if p in results], cols)
+            (progress or bar.update)(point.key)
     if bar.tty:
         sys.stderr.write("\n")
     rows = [results[p] for p in grid if p in results]

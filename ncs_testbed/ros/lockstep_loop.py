@@ -35,7 +35,12 @@ from pathlib import Path
 from typing import Any
 
 from ncs_nodekit.serve import SERVE_ENV
-from ncs_testbed.ros.environment import claim_domain, lockstep_environment, ros_environment
+from ncs_testbed.ros.environment import (
+    DomainError,
+    claim_domain,
+    lockstep_environment,
+    ros_environment,
+)
 from ncs_testbed.ros.lockstep_result import OWNER, LockstepRun, LockstepRunError, describe_exit
 from ncs_testbed.ros.processes import ChildProcess, ProcessGroup
 from ncs_testbed.spec import LoopSpec, SpecError
@@ -77,10 +82,14 @@ class LockstepLoop:
     log_dir : pathlib.Path
         Where each start of the processes keeps its node logs and ROS logs
         (``start<N>/logs``, ``start<N>/ros_log``): a process outlives the runs it serves.
+    preferred_domain : int, optional
+        The ROS_DOMAIN_ID to claim for the processes (a sweep worker's own); when another run
+        holds it, or by default, any free one.
     """
 
-    def __init__(self, log_dir: Path) -> None:
+    def __init__(self, log_dir: Path, preferred_domain: int | None = None) -> None:
         self.log_dir = log_dir
+        self.preferred_domain = preferred_domain
         self.events: list[str] = []
         self.starts = 0
         self.runs = 0
@@ -116,7 +125,12 @@ class LockstepLoop:
         self.starts += 1
         base = self.log_dir / f"start{self.starts}"
         self._domain = contextlib.ExitStack()
-        self.domain = self._domain.enter_context(claim_domain(None))
+        try:
+            self.domain = self._domain.enter_context(claim_domain(self.preferred_domain))
+        except DomainError:
+            if self.preferred_domain is None:
+                raise
+            self.domain = self._domain.enter_context(claim_domain(None))
         env = lockstep_environment(ros_environment(self.domain, base / "ros_log"))
         env[SERVE_ENV] = "1"
         group = ProcessGroup(base / "logs")
@@ -283,18 +297,29 @@ class LoopPool:
         """How many times processes were started, over all loops."""
         return sum(loop.starts for loop in self._all)
 
-    def run(self, spec: LoopSpec | StructureSpec, out_dir: Path, **kwargs: Any) -> LockstepRun:
-        """Run ``spec`` on an idle loop of its shape (or a new one); see LockstepLoop.run."""
+    def run(
+        self,
+        spec: LoopSpec | StructureSpec,
+        out_dir: Path,
+        *,
+        domain: int | None = None,
+        **kwargs: Any,
+    ) -> LockstepRun:
+        """Run ``spec`` on an idle loop of its shape (or a new one); see LockstepLoop.run.
+
+        With ``domain``, only a loop that prefers that domain is taken (or made).
+        """
         nodes = spec.nodes(None, None)
         shape = _shape(spec, nodes)
         with self._lock:
-            loop = next((lp for lp in self._idle if lp.shape == shape), None)
-            if loop is None and self._idle:
-                loop = next((lp for lp in self._idle if lp.shape is None), self._idle[0])
+            idle = [lp for lp in self._idle if domain is None or lp.preferred_domain == domain]
+            loop = next((lp for lp in idle if lp.shape == shape), None)
+            if loop is None and idle:
+                loop = next((lp for lp in idle if lp.shape is None), idle[0])
             if loop is not None:
                 self._idle.remove(loop)
             else:
-                loop = LockstepLoop(self.log_dir / f"loop{len(self._all) + 1}")
+                loop = LockstepLoop(self.log_dir / f"loop{len(self._all) + 1}", domain)
                 self._all.append(loop)
         try:
             return loop.run(spec, out_dir, **kwargs)

@@ -58,8 +58,9 @@ def run_lockstep(
     on_started : callable, optional
         Called with the process group once every process is started (fault injection in tests).
 
-    Within :func:`ncs_testbed.ros.lockstep_loop.reusing_loops` (and without ``domain`` or
-    ``on_started``), the run reuses the processes of an idle loop of the same shape.
+    Within :func:`ncs_testbed.ros.lockstep_loop.reusing_loops` or after
+    :func:`~ncs_testbed.ros.lockstep_loop.keep_loops` (and without ``on_started``), the run
+    reuses the processes of an idle loop of the same shape (and of ``domain``, if given).
 
     Raises
     ------
@@ -69,8 +70,8 @@ def run_lockstep(
         If a node exits, the time owner aborts (naming the silent node), or the run is stopped.
     """
     pool = active_pool()
-    if pool is not None and domain is None and on_started is None:
-        return pool.run(spec, out_dir, stop=stop, wall_limit_s=wall_limit_s)
+    if pool is not None and on_started is None:
+        return pool.run(spec, out_dir, domain=domain, stop=stop, wall_limit_s=wall_limit_s)
     spec.validate()
     if not spec.lockstep:
         raise SpecError("run_lockstep needs time_mode = 'lockstep'")

@@ -2,8 +2,17 @@
 
 Each node is an OS process started from the executable that ``ros2 run ncs_testbed <exe>``
 would find (``<prefix>/lib/ncs_testbed/<exe>`` on ``AMENT_PREFIX_PATH``), with standard
-``--ros-args``. Children get ``PR_SET_PDEATHSIG`` so that they die with the launcher even if it
-is killed with SIGKILL, and teardown escalates SIGINT → SIGTERM → SIGKILL with deadlines.
+``--ros-args``. Children die with the launcher even if it is killed with SIGKILL, and teardown
+escalates SIGINT → SIGTERM → SIGKILL with deadlines.
+
+How a child learns that the launcher is gone depends on how long it lives. A child of one run
+gets ``PR_SET_PDEATHSIG`` (SIGTERM). That signal is sent when the *thread* that started the
+child ends, not the process, which is right for a run supervised by the thread that started
+it, but wrong for a serving node (``commands=True``) that outlives the thread: a loop started
+by one onset's worker thread would be stopped when that search ended, in the middle of a
+sweep. A serving node reads its commands from a pipe instead, and the end of that pipe, which
+the kernel closes when the launcher process exits in any way, ends the node
+(:mod:`ncs_nodekit.serve`).
 """
 
 from __future__ import annotations
@@ -146,7 +155,8 @@ class ProcessGroup:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 env=env,
-                preexec_fn=_die_with_parent,  # safe: runs before rclpy starts threads
+                # Safe: runs before rclpy starts threads. None for a serving node (see above).
+                preexec_fn=None if commands else _die_with_parent,
                 start_new_session=True,
             )
         child = ChildProcess(name, argv, log_path, popen)

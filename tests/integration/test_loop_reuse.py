@@ -8,10 +8,14 @@
 - A node killed with SIGKILL during a run is detected, the loop's processes are started again
   and the run is repeated, and the event is kept; a node that died between runs is replaced
   before the next run. Neither hangs, and the killed nodes map no Fast DDS shared memory.
+- A node that is stuck after its run ended (frozen with SIGSTOP) is replaced the same way, and
+  where it was stuck is written to its log.
 """
 
 from __future__ import annotations
 
+import os
+import signal
 import threading
 import time
 from dataclasses import replace
@@ -21,6 +25,7 @@ import pytest
 
 from ncs_testbed.margins.structure.layout import Sensor
 from ncs_testbed.recording.arrays import load
+from ncs_testbed.ros import lockstep_loop
 from ncs_testbed.ros.lockstep_loop import LockstepLoop, reusing_loops
 from ncs_testbed.ros.lockstep_run import run_lockstep
 from ncs_testbed.spec import RelaySpec
@@ -165,3 +170,57 @@ def test_a_node_killed_during_a_run_restarts_the_loop_and_the_run_is_repeated(tm
     finally:
         loop.close()
     assert not mapped, f"the loop's nodes map Fast DDS shared memory: {sorted(mapped)}"
+
+
+def test_a_node_stuck_after_its_run_is_replaced_and_the_run_repeated(tmp_path, monkeypatch):
+    # The launcher looks at the run every 0.3 s here, so that the node is frozen (SIGSTOP)
+    # after the time owner has ended the run and before the node is told to end it; it is
+    # given 3 s to end, instead of 20.
+    monkeypatch.setattr(lockstep_loop, "_POLL_S", 0.3)
+    monkeypatch.setattr(lockstep_loop, "_END_GRACE_S", 3.0)
+    loop = LockstepLoop(tmp_path / "loop")
+    frozen = threading.Event()
+
+    def freeze_when_the_run_ends() -> None:
+        owner_done = tmp_path / "r1" / "serve" / "lockstep_clock.json"
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not owner_done.is_file():
+            time.sleep(0.001)
+        node = next(c for c in loop._group.children if c.name == "pi_controller")
+        os.kill(node.popen.pid, signal.SIGSTOP)
+        frozen.set()
+
+    try:
+        threading.Thread(target=freeze_when_the_run_ends, daemon=True).start()
+        run = loop.run(jittery_spec(str(tmp_path / "r1" / "run.mcap")), tmp_path / "r1")
+        assert frozen.is_set()
+        assert run.report["sim_time_s"] == pytest.approx(2.0)
+        assert set(run.exit_codes.values()) == {0}
+        assert loop.starts == 2
+        assert len(loop.events) == 1
+        assert "node pi_controller did not end run 1 within 3 s" in loop.events[0]
+        assert "repeated" in loop.events[0]
+        # Where it was stuck is in its log (faulthandler's dump of every thread).
+        log = tmp_path / "loop" / "start1" / "logs" / "pi_controller.log"
+        assert "most recent call first" in log.read_text()
+    finally:
+        loop.close()
+
+
+def test_a_loop_outlives_the_thread_that_started_it(tmp_path):
+    # A sweep's points run on threads that end with their search; the loop they started
+    # must go on serving the next point's runs (a thread-bound death signal would stop it).
+    loop = LockstepLoop(tmp_path / "loop")
+    try:
+        first = threading.Thread(
+            target=loop.run, args=(jittery_spec(str(tmp_path / "r1.mcap")), tmp_path / "r1")
+        )
+        first.start()
+        first.join()
+        time.sleep(1.0)
+        assert loop._group.failed() is None
+        second = loop.run(jittery_spec(str(tmp_path / "r2.mcap")), tmp_path / "r2")
+        assert second.report["sim_time_s"] == pytest.approx(2.0)
+        assert (loop.starts, loop.runs, loop.events) == (1, 2, [])
+    finally:
+        loop.close()
