@@ -29,6 +29,9 @@
        library): install them from PyPI, as requirements.txt pins them.
        no rosdep key: mcap (PyPI mcap)
        no rosdep key: mcap_ros2 (PyPI mcap-ros2-support) -->
+  <!-- Sweeps on a cluster import dask.distributed, pinned in requirements.txt with dask: the
+       cluster's workers must all run the same version, which a system package does not fix.
+       no rosdep key: distributed (PyPI distributed, with dask) -->
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -37,6 +37,7 @@ ROSDEP = {
     "zstandard": "python3-zstandard",
     "mcap": "mcap",
     "mcap_ros2": "mcap_ros2",
+    "distributed": "distributed",
 }
 
 

@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from ncs_testbed.recording.reader import DecodedMessage, MessageScan, ReadReport
+from ncs_testbed.recording.joint_columns import JOINT_STATE_TYPES, joint_state_columns
+from ncs_testbed.recording.reader import DecodedMessage, Entry, MessageScan, ReadReport
 from ncs_testbed.recording.schema import RecordingError
 
 __all__ = [
@@ -279,13 +280,11 @@ def load(
     RecordingError
         Not an MCAP file, unsupported encoding or schema (with the topic).
     """
-    scan = MessageScan(path, topics)
-    columns: dict[str, _Columns] = {}
-    for m in scan:
-        col = columns.get(m.topic)
-        if col is None:
-            col = columns[m.topic] = _Columns(m.topic, m.type_name)
-        col.add(m)
+    scan = MessageScan(path, topics, decode=False)
+    raw: dict[str, list[Entry]] = {}
+    for e in scan.entries():
+        raw.setdefault(e.topic, []).append(e)
+    built = {topic: _build(scan, entries) for topic, entries in raw.items()}
     if strict and not scan.report.complete:
         raise RecordingError(f"{path}: incomplete recording: {scan.report.reason}")
     data: dict[str, TopicData] = {}
@@ -300,6 +299,44 @@ def load(
         }
         if scan.topics is not None and channel.topic not in scan.topics:
             continue
-        col = columns.get(channel.topic) or _Columns(channel.topic, type_name)
-        data[channel.topic] = col.build()
+        data[channel.topic] = built.get(channel.topic) or _Columns(channel.topic, type_name).build()
     return Recording(Path(path), data, scan.metadata, scan.report, channels)
+
+
+def _build(scan: MessageScan, entries: list[Entry]) -> TopicData:
+    """One topic's arrays: JointStates of one layout at once, anything else message by message."""
+    first = entries[0]
+    if first.type_name in JOINT_STATE_TYPES:
+        bulk = joint_state_columns([e.data for e in entries])
+        # The generic decoder has the last word on the first message: the same layout then
+        # decodes the same way in every message.
+        msg = scan.decode_entry(first) if bulk is not None else None
+        if bulk is not None and msg is not None:
+            stamps, fields = bulk
+            reference = flatten(msg)
+            row0 = {k: v[0] for k, v in fields.items()}
+            if (
+                list(reference) == list(fields)
+                and all(
+                    np.float64(reference[k]).tobytes() == np.float64(row0[k]).tobytes()
+                    for k in reference
+                )
+                and _time_ns(msg.header.stamp) == stamps[0]
+            ):
+                return TopicData(
+                    topic=first.topic,
+                    type_name=first.type_name,
+                    log_time_ns=np.array([e.log_time_ns for e in entries], dtype=np.int64),
+                    publish_time_ns=np.array([e.publish_time_ns for e in entries], np.int64),
+                    stamp_ns=stamps,
+                    fields=fields,
+                )
+        elif bulk is not None:
+            # The first message did not decode (counted): the rest go the generic way.
+            entries = entries[1:]
+    col = _Columns(first.topic, first.type_name)
+    for e in entries:
+        msg = scan.decode_entry(e)
+        if msg is not None:
+            col.add(DecodedMessage(e.topic, e.type_name, e.log_time_ns, e.publish_time_ns, msg))
+    return col.build()

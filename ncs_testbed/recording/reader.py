@@ -114,6 +114,7 @@ class MessageScan:
         self.metadata: dict[str, dict[str, str]] = {}
         self.skipped_at: list[tuple[int, int]] = []
         self._decoders: dict[int, Any] = {}
+        self._topic_channel: dict[str, Channel] = {}
         self._factory = DecoderFactory()
 
     def wanted(self, topic: str) -> bool:
@@ -175,6 +176,7 @@ class MessageScan:
             return None
         schema = self.schemas.get(channel.schema_id)
         msg = None
+        self._topic_channel.setdefault(channel.topic, channel)
         if self.decode:
             decoder = self._decoder(channel)
             try:
@@ -187,6 +189,22 @@ class MessageScan:
             channel.topic, schema.name if schema is not None else "", record.log_time,
             record.publish_time, msg, record.data, unit, index,
         )  # fmt: skip
+
+    def decode_entry(self, entry: Entry) -> Any | None:
+        """Decode an entry read with ``decode=False``; None, counted as skipped, if it fails.
+
+        Raises
+        ------
+        RecordingError
+            For an unsupported schema or encoding of its topic.
+        """
+        decoder = self._decoder(self._topic_channel[entry.topic])
+        try:
+            return decoder(entry.data)
+        except _DECODE_ERRORS:
+            self._skip(entry.topic)
+            self.skipped_at.append((entry.unit, entry.index))
+            return None
 
     def entries(self) -> Iterator[Entry]:
         """Yield every readable, wanted message in file order, with its place in the file."""
