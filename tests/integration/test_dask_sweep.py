@@ -222,7 +222,9 @@ def test_a_worker_killed_mid_point_is_replaced_and_nothing_is_lost(grid, referen
     assert len(files) == 2
     assert {f["worker"].rsplit(":", 1)[1] for f in files} == {str(survivor.pid)}
     assert _table(out) == reference
-    # The killed worker's node processes died with it (PR_SET_PDEATHSIG), none is left over.
+    # Its one thread kept one loop of node processes for both points: started once.
+    assert sorted(f["process_starts"] for f in files) == [0, 1]
+    # The killed worker's node processes ended with it (their command pipe closed).
     deadline = time.monotonic() + 30.0
     while any(_alive(p) for p in nodes) and time.monotonic() < deadline:
         time.sleep(0.2)
