@@ -170,12 +170,15 @@ def _run_once(
         print(f"{name}: {failure.label}: {exc}", file=sys.stderr)
         return failure.code
     finally:
-        if node is not None:
-            if finish is not None:
-                finish(node)
-            if executor is not None:
+        # The executor stops before the node's entities are destroyed: destroyed first, an
+        # entity the executor still held was finalized inside its shutdown, which now and then
+        # (about one run in a hundred) deadlocked there.
+        if node is not None and finish is not None:
+            finish(node)
+        if executor is not None:
+            if node is not None:
                 executor.remove_node(node)
+            executor.shutdown(timeout_sec=1.0)
+        if node is not None:
             destroy_inputs(node)
             node.destroy_node()
-        if executor is not None:
-            executor.shutdown(timeout_sec=1.0)
