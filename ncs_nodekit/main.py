@@ -170,9 +170,9 @@ def _run_once(
         print(f"{name}: {failure.label}: {exc}", file=sys.stderr)
         return failure.code
     finally:
-        # The executor stops before the node's entities are destroyed: destroyed first, an
-        # entity the executor still held was finalized inside its shutdown, which now and then
-        # (about one run in a hundred) deadlocked there.
+        # The executor stops before the node's entities are destroyed, as rclpy's own helpers
+        # do; destroyed first, they were finalized inside its shutdown, which now and then
+        # deadlocked there (a launcher replaces a node stuck here: ncs_testbed.ros.lockstep_loop).
         if node is not None and finish is not None:
             finish(node)
         if executor is not None:

@@ -49,7 +49,10 @@ from ncs_testbed.structure_spec import StructureSpec
 __all__ = ["LockstepLoop", "LoopPool", "active_pool", "keep_loops", "reusing_loops"]
 
 _POLL_S = 0.02
-_END_GRACE_S = 20.0  # wall s for every node to finish its run once told (the recorder closes)
+# Wall s for every node to end its run once told (the recorder closes its file): 0.1 s is
+# usual. A node past it is stuck (destroying a node deadlocks in rclpy now and then) and is
+# replaced, and the run repeated.
+_END_GRACE_S = 8.0
 
 
 class _NodeDiedError(RuntimeError):

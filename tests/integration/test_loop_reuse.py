@@ -175,7 +175,7 @@ def test_a_node_killed_during_a_run_restarts_the_loop_and_the_run_is_repeated(tm
 def test_a_node_stuck_after_its_run_is_replaced_and_the_run_repeated(tmp_path, monkeypatch):
     # The launcher looks at the run every 0.3 s here, so that the node is frozen (SIGSTOP)
     # after the time owner has ended the run and before the node is told to end it; it is
-    # given 3 s to end, instead of 20.
+    # given 3 s to end, instead of 8.
     monkeypatch.setattr(lockstep_loop, "_POLL_S", 0.3)
     monkeypatch.setattr(lockstep_loop, "_END_GRACE_S", 3.0)
     loop = LockstepLoop(tmp_path / "loop")
