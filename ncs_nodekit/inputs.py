@@ -32,8 +32,10 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
+from sensor_msgs.msg import JointState
 
 from ncs_nodekit.cdr import layout
+from ncs_nodekit.fast_joint_state import decode_joint_state
 
 __all__ = ["CheckedInput", "destroy_inputs"]
 
@@ -91,6 +93,8 @@ class CheckedInput:
         self._decode = decode
         self.check = check
         self._layout = layout(msg_class)
+        # The loop's own type has a one-pass decoder; the exact path handles what it does not.
+        self._fast = decode_joint_state if msg_class is JointState else None
         self.malformed = 0
         self.subscription = node.create_subscription(msg_class, topic, self.receive, qos, raw=True)
         self.topic = self.subscription.topic_name
@@ -128,6 +132,9 @@ class CheckedInput:
                     self._drop(reason)
                     return
             self._callback(data)
+            return
+        if self._fast is not None and (msg := self._fast(data)) is not None:
+            self._callback(msg)
             return
         if self._layout is not None:
             reason = self._layout.problem(data)

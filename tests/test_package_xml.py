@@ -20,6 +20,7 @@ FIRST_PARTY = {p.parent.name for p in ROOT.glob("*/__init__.py")} - {"tests", "b
 # Import name → rosdep key (or the comment-declared name where rosdistro has none).
 ROSDEP = {
     "rclpy": "rclpy",
+    "builtin_interfaces": "builtin_interfaces",
     "rcl_interfaces": "rcl_interfaces",
     "sensor_msgs": "sensor_msgs",
     "geometry_msgs": "geometry_msgs",

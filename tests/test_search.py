@@ -83,17 +83,36 @@ def test_bad_guess_is_refused():
     offset=st.floats(-0.3, 0.3),
     slope=st.floats(5.0, 500.0),
     workers=st.integers(1, 2),
-    confirm=st.booleans(),
 )
-def test_any_smooth_monotone_crossing_is_found(root, offset, slope, workers, confirm):
+def test_any_smooth_monotone_crossing_is_found(root, offset, slope, workers):
     """From a guess up to 30 % off, with slopes over two decades: found within 1e-6."""
     f = sigma_like(root=root, slope=slope, curvature=0.0)
     z = find_zero_crossing(
         batch(lambda t: math.tanh(f(t))), root * (1 + offset), rtol=1e-7, workers=workers,
-        max_evaluations=32, confirm=confirm,
+        max_evaluations=30,
     )  # fmt: skip
     assert z.converged
     assert z.root == pytest.approx(root, rel=1e-6)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    root=st.floats(0.005, 0.3),
+    offset=st.floats(-0.3, 0.3) | st.floats(-3e-8, 3e-8),
+    slope=st.floats(5.0, 500.0),
+    workers=st.integers(1, 2),
+)
+def test_confirm_finds_the_same_crossing_from_any_guess(root, offset, slope, workers):
+    """With the confirming pair first: a guess within 0.4·rtol settles it, any other costs 2."""
+    f = sigma_like(root=root, slope=slope, curvature=0.0)
+    z = find_zero_crossing(
+        batch(f), root * (1 + offset), rtol=1e-7, workers=workers, max_evaluations=32,
+        confirm=True, resolution=None,
+    )  # fmt: skip
+    assert z.converged
+    assert z.root == pytest.approx(root, rel=1e-6)
+    if abs(offset) < 4e-8:
+        assert len(z.evaluations) == 2
 
 
 @pytest.mark.parametrize("offset", [0.0, 3.5e-6, -3.5e-6])
