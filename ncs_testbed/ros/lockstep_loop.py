@@ -49,6 +49,7 @@ from ncs_testbed.structure_spec import StructureSpec
 __all__ = ["LockstepLoop", "LoopPool", "active_pool", "keep_loops", "reusing_loops"]
 
 _POLL_S = 0.02
+RECORDER = "recorder"
 # Wall s for every node to end its run once told (the recorder closes its file): 0.1 s is
 # usual. A node past it is stuck (destroying a node deadlocks in rclpy now and then) and is
 # replaced, and the run repeated.
@@ -100,6 +101,7 @@ class LockstepLoop:
         self._group: ProcessGroup | None = None
         self._domain: contextlib.ExitStack | None = None
         self.domain: int | None = None
+        self._stuck: str | None = None
 
     @property
     def shape(self) -> tuple | None:
@@ -192,6 +194,12 @@ class LockstepLoop:
                 group = self._start(spec, nodes)
             try:
                 codes = self._supervise(group, nodes, out_dir, stop, t0 + limit)
+                domain = self.domain
+                if self._stuck is not None:
+                    # The run is complete; its stuck process is replaced before the next one.
+                    self.events.append(self._stuck)
+                    self._stuck = None
+                    self.close()
                 break
             except _NodeDiedError as exc:
                 self.close()
@@ -204,8 +212,8 @@ class LockstepLoop:
         self.runs += 1
         report = json.loads(report_file.read_text()) if report_file.is_file() else {}
         mcap = Path(spec.record) if spec.record else None
-        assert self.domain is not None
-        return LockstepRun(spec, out_dir, self.domain, mcap, report, codes, time.monotonic() - t0)
+        assert domain is not None
+        return LockstepRun(spec, out_dir, domain, mcap, report, codes, time.monotonic() - t0)
 
     def _supervise(
         self,
@@ -253,6 +261,16 @@ class LockstepLoop:
         late = [n for n in run.done if run.codes.get(n) is None]
         for name in late:
             children[name].dump_stacks()
+        if late and error is None and not {OWNER, RECORDER} & set(late):
+            # The time owner ended the run and the recorder closed its file: the run is whole,
+            # and only the stuck process has to go (in LockstepLoop.run, after this returns).
+            time.sleep(0.5)
+            self._stuck = (
+                f"node {', '.join(late)} did not end run {number} within {_END_GRACE_S:g} s "
+                f"(its threads' stacks are in its log under {self.log_dir}): the run was "
+                "complete, and the loop was started again after it"
+            )
+            return dict(run.codes)
         if late and error is None:
             # A node stuck in a run that otherwise ended is replaced as a dead one is.
             time.sleep(0.5)

@@ -8,7 +8,8 @@
 - A node killed with SIGKILL during a run is detected, the loop's processes are started again
   and the run is repeated, and the event is kept; a node that died between runs is replaced
   before the next run. Neither hangs, and the killed nodes map no Fast DDS shared memory.
-- A node that is stuck after its run ended (frozen with SIGSTOP) is replaced the same way, and
+- A node that is stuck after its run ended (frozen with SIGSTOP) is replaced: after the run
+  when the run is complete, and with the run repeated when the stuck one is the recorder;
   where it was stuck is written to its log.
 """
 
@@ -172,10 +173,13 @@ def test_a_node_killed_during_a_run_restarts_the_loop_and_the_run_is_repeated(tm
     assert not mapped, f"the loop's nodes map Fast DDS shared memory: {sorted(mapped)}"
 
 
-def test_a_node_stuck_after_its_run_is_replaced_and_the_run_repeated(tmp_path, monkeypatch):
+@pytest.mark.parametrize("node", ["pi_controller", "recorder"])
+def test_a_node_stuck_after_its_run_is_replaced(tmp_path, monkeypatch, node):
     # The launcher looks at the run every 0.3 s here, so that the node is frozen (SIGSTOP)
     # after the time owner has ended the run and before the node is told to end it; it is
-    # given 3 s to end, instead of 8.
+    # given 3 s to end, instead of 8. A stuck loop node leaves a complete run behind (kept;
+    # the processes are replaced after it); a stuck recorder may not have closed its file
+    # (the run is repeated in new processes).
     monkeypatch.setattr(lockstep_loop, "_POLL_S", 0.3)
     monkeypatch.setattr(lockstep_loop, "_END_GRACE_S", 3.0)
     loop = LockstepLoop(tmp_path / "loop")
@@ -186,8 +190,8 @@ def test_a_node_stuck_after_its_run_is_replaced_and_the_run_repeated(tmp_path, m
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and not owner_done.is_file():
             time.sleep(0.001)
-        node = next(c for c in loop._group.children if c.name == "pi_controller")
-        os.kill(node.popen.pid, signal.SIGSTOP)
+        child = next(c for c in loop._group.children if c.name == node)
+        os.kill(child.popen.pid, signal.SIGSTOP)
         frozen.set()
 
     try:
@@ -195,13 +199,23 @@ def test_a_node_stuck_after_its_run_is_replaced_and_the_run_repeated(tmp_path, m
         run = loop.run(jittery_spec(str(tmp_path / "r1" / "run.mcap")), tmp_path / "r1")
         assert frozen.is_set()
         assert run.report["sim_time_s"] == pytest.approx(2.0)
-        assert set(run.exit_codes.values()) == {0}
-        assert loop.starts == 2
+        assert len(load(run.mcap, LOOP).topics["/motor/state"]) == 2001
         assert len(loop.events) == 1
-        assert "node pi_controller did not end run 1 within 3 s" in loop.events[0]
-        assert "repeated" in loop.events[0]
+        assert f"node {node} did not end run 1 within 3 s" in loop.events[0]
+        if node == "recorder":
+            assert "repeated" in loop.events[0]
+            assert set(run.exit_codes.values()) == {0}
+            assert loop.starts == 2
+        else:
+            assert "the run was complete" in loop.events[0]
+            assert run.exit_codes.get(node) is None
+            assert loop.starts == 1
+            assert loop._group is None  # replaced before the next run
+            again = loop.run(jittery_spec(str(tmp_path / "r2" / "run.mcap")), tmp_path / "r2")
+            assert again.report["sim_time_s"] == pytest.approx(2.0)
+            assert loop.starts == 2
         # Where it was stuck is in its log (faulthandler's dump of every thread).
-        log = tmp_path / "loop" / "start1" / "logs" / "pi_controller.log"
+        log = tmp_path / "loop" / "start1" / "logs" / f"{node}.log"
         assert "most recent call first" in log.read_text()
     finally:
         loop.close()
