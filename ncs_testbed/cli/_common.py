@@ -8,6 +8,7 @@ import sys
 from typing import Any
 
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
+from ncs_testbed.cli.loop_options import MOTOR_DEFAULT_GAINS, loop_from_args
 from ncs_testbed.cli.values import finite
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.characteristic import loop_equation, paper_equation
@@ -40,20 +41,47 @@ def add_deprecated_alias(
     )
 
 
-def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = True) -> None:
-    """--kp/--ki/--kd, --motor (with --alpha/--voltage for lab presets), --coefficients."""
-    parser.add_argument("--kp", type=finite, default=0.3, help="proportional gain (default 0.3)")
+def add_loop_options(
+    parser: argparse.ArgumentParser, *, coefficients: bool = True, transfer_function: bool = False
+) -> None:
+    """--kp/--ki/--kd, --motor (with --alpha/--voltage for lab presets), --coefficients.
+
+    With ``transfer_function``, also --num/--den (any rational plant, descending coefficients)
+    and --gain (a constant-gain controller); the gains are then resolved by
+    :func:`equation_from_args`: document 000's Kp = 0.3, Ki = 1.0 on a motor preset, unity
+    feedback on a transfer function unless gains are given.
+    """
+    tf = transfer_function
     parser.add_argument(
-        "--ki", type=finite, default=1.0, help="integral gain, 1/s (default 1.0; 0 = P control)"
+        "--kp", type=finite, default=None if tf else 0.3, help="proportional gain (default 0.3)"
     )
-    parser.add_argument("--kd", type=finite, default=0.0, help="derivative gain, s (default 0)")
+    parser.add_argument(
+        "--ki",
+        type=finite,
+        default=None if tf else 1.0,
+        help="integral gain, 1/s (default 1.0; 0 = P control)",
+    )
+    parser.add_argument(
+        "--kd", type=finite, default=None if tf else 0.0, help="derivative gain, s (default 0)"
+    )
     parser.add_argument(
         "--motor",
-        default="ayasun",
+        default=None if tf else "ayasun",
         choices=MOTOR_PRESETS,
         metavar="NAME",
-        help="motor preset: ayasun (document 000) or lab-1 ... lab-12 (document 003)",
+        help="motor preset: ayasun (document 000, the default) or lab-1 ... lab-12 (document 003)",
     )
+    if tf:
+        parser.add_argument(
+            "--num",
+            type=finite,
+            nargs="+",
+            metavar="B",
+            help="a plant given by its transfer function instead: numerator, descending "
+            "powers of s (with --den), e.g. --num 1 --den 1 2 1; gains default to --gain 1",
+        )
+        parser.add_argument("--den", type=finite, nargs="+", metavar="A", help="its denominator")
+        parser.add_argument("--gain", type=finite, help="constant-gain controller K")
     parser.add_argument(
         "--alpha", type=finite, default=2.5, help="lab motors: L_A coefficient of eq. 3.22"
     )
@@ -70,7 +98,24 @@ def add_loop_options(parser: argparse.ArgumentParser, *, coefficients: bool = Tr
 
 
 def equation_from_args(args: argparse.Namespace) -> QuasiPolynomial:
-    """The characteristic equation that the loop options describe."""
+    """The characteristic equation that the loop options describe.
+
+    On a transfer-function plant (``--num/--den``) ``args.loop_label`` is set to describe it,
+    and the gains stay as given; on a motor preset the unset gains get their defaults.
+    """
+    if getattr(args, "num", None) is not None or getattr(args, "den", None) is not None:
+        if getattr(args, "coefficients", "physical") == "paper":
+            raise ValueError("--coefficients paper applies to the ayasun motor, not --num/--den")
+        loop = loop_from_args(args)
+        args.loop_label = loop.label
+        return loop.equation()
+    if hasattr(args, "gain"):
+        if args.gain is not None:
+            raise ValueError("--gain is the controller of a --num/--den plant")
+        args.motor = args.motor or "ayasun"
+        for name, value in MOTOR_DEFAULT_GAINS.items():
+            if getattr(args, name) is None:
+                setattr(args, name, value)
     if getattr(args, "coefficients", "physical") == "paper":
         if args.motor != "ayasun" or args.kd != 0.0:
             raise ValueError("--coefficients paper applies to the ayasun motor under PI control")

@@ -19,7 +19,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="stability limit predicted by Padé (1-6) and cascaded-lag (1-10) delay models",
         description="Rational approximations of e^{-sτ} (document 002, ch. I) against exact τ*.",
     )
-    add_loop_options(p)
+    add_loop_options(p, transfer_function=True)
     p.add_argument("--json", action="store_true", help="a JSON list of rows")
     p.set_defaults(run=run)
 

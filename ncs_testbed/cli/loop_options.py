@@ -15,10 +15,10 @@ from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
 from ncs_testbed.cli.values import finite
 from ncs_testbed.margins.rational import DelayedLoop, Rational, controller, motor_plant
 
-__all__ = ["add_plant_options", "loop_from_args"]
+__all__ = ["MOTOR_DEFAULT_GAINS", "add_plant_options", "loop_from_args"]
 
 # Document 000, §4.1: the PI gains of its worked example, the default loop of the testbed.
-_MOTOR_DEFAULT_GAINS = {"kp": 0.3, "ki": 1.0, "kd": 0.0}
+MOTOR_DEFAULT_GAINS = {"kp": 0.3, "ki": 1.0, "kd": 0.0}
 
 
 def _delay(text: str) -> float:
@@ -99,7 +99,7 @@ def loop_from_args(args: argparse.Namespace) -> DelayedLoop:
         preset = args.motor or "ayasun"
         plant = motor_plant(get_motor(preset, alpha=args.alpha, rated_voltage=args.voltage))
         name = preset
-        defaults = _MOTOR_DEFAULT_GAINS
+        defaults = MOTOR_DEFAULT_GAINS
     if args.gain is not None:
         ctrl = controller(kp=args.gain)
         law = f"K = {args.gain:g}"
@@ -107,7 +107,7 @@ def loop_from_args(args: argparse.Namespace) -> DelayedLoop:
         gains = {n: (given[n] if n in given else defaults[n]) for n in pid}
         ctrl = controller(**gains)
         law = _law_text(**gains)
-    return DelayedLoop(plant, ctrl, args.delay or 0.0, f"{name}, {law}")
+    return DelayedLoop(plant, ctrl, getattr(args, "delay", 0.0) or 0.0, f"{name}, {law}")
 
 
 def _law_text(kp: float, ki: float, kd: float) -> str:

@@ -36,7 +36,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="motor",
         help="motor: document 000's loop (default); structure: document 001's shear frame",
     )
-    add_loop_options(p)
+    add_loop_options(p, transfer_function=True)
     # Bounded: the scan lists every crossing up to τ_max, so its work grows with it.
     p.add_argument(
         "--tau-max",
@@ -111,6 +111,8 @@ def _sampled(args: argparse.Namespace) -> SampledMargin | None:
     """τ*_h when --sample-period is given (the physical motor model is needed)."""
     if args.sample_period is None:
         return None
+    if getattr(args, "loop_label", None):
+        raise MarginError("--sample-period models the motor loop as it runs: use --motor")
     if args.coefficients == "paper":
         raise MarginError("--sample-period needs the motor model: use --coefficients physical")
     if args.kd:
@@ -129,6 +131,7 @@ def _as_json(
 ) -> dict[str, Any]:
     """The JSON object documented in the README (non-finite numbers become null)."""
     return {
+        "plant": getattr(args, "loop_label", None) or args.motor,
         "motor": args.motor,
         "kp": args.kp,
         "ki": args.ki,
@@ -163,9 +166,12 @@ def _as_text(
     freq_delay_margin: float,
 ) -> str:
     """Human report following Steps 1–4 of document 000 §4.1."""
-    gains = f"Kp = {args.kp:g}, Ki = {args.ki:g}" + (f", Kd = {args.kd:g}" if args.kd else "")
+    head = getattr(args, "loop_label", None)
+    if not head:
+        gains = f"Kp = {args.kp:g}, Ki = {args.ki:g}" + (f", Kd = {args.kd:g}" if args.kd else "")
+        head = f"motor {args.motor} ({args.coefficients} coefficients), {gains}"
     lines = [
-        f"Delay margin: motor {args.motor} ({args.coefficients} coefficients), {gains}",
+        f"Delay margin: {head}",
         "",
         "Step 1. Characteristic equation, eqs. (5)-(7):",
         f"  Δ(s,τ) = {r.equation.describe()}",
