@@ -50,3 +50,26 @@ def test_refusals_name_the_reason(
     err = capsys.readouterr().err
     assert err.startswith(f"ncs-testbed {words[0]}: error: ")
     assert len(err.strip().splitlines()) == 1
+
+
+def test_critical_gain_of_a_first_order_plant(capsys: pytest.CaptureFixture[str]) -> None:
+    # K/(s+1) at T = 1 s: the phase −atan ω − ω = −π at ω* and K* = √(1 + ω*²) (document 002,
+    # ch. IV's first plant). Solved here independently; 1e-10 relative is brentq's accuracy
+    # on both sides.
+    from scipy.optimize import brentq
+
+    w = brentq(lambda x: math.atan(x) + x - math.pi, 0.1, 3.0, xtol=1e-15)
+    out = _json(capsys, "critical-gain", "--num", "1", "--den", "1", "1", "--delay", "1", "--json")
+    assert out["exact"]["k"] == pytest.approx(math.hypot(1.0, w), rel=1e-10)
+    assert out["exact"]["omega"] == pytest.approx(w, rel=1e-10)
+    methods = [r["method"] for r in out["rows"]]
+    assert methods == [f"pade-{n}" for n in range(1, 7)] + [f"lag-{n}" for n in range(1, 11)]
+    # Padé 1 on K/(s+1): (s + 1)(2 + Ts) + K(2 − Ts) = Ts² + (2 + T − KT)s + 2 + 2K, stable
+    # while 2 + T − KT > 0, so K* = 1 + 2/T = 3 at T = 1; exact up to rounding.
+    assert out["rows"][0]["k"] == pytest.approx(3.0, rel=1e-12)
+
+
+def test_critical_gain_needs_a_delay(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit):
+        main(["critical-gain", "--num", "1", "--den", "1", "1"])
+    assert "--delay" in capsys.readouterr().err

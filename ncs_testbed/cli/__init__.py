@@ -28,6 +28,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "approximations",
         "stability limit predicted by Padé (1-6) and cascaded-lag (1-10) delay models",
     ),
+    "critical-gain": (
+        "critical_gain_cmd",
+        "the loop gain at the stability limit for a fixed delay, exact and approximated",
+    ),
     "run": ("run", "run the delayed loop as separate ROS 2 processes over DDS"),
     "onset": (
         "onset_cmd",
