@@ -28,6 +28,10 @@ SUBCOMMANDS: dict[str, tuple[str, str]] = {
         "approximations",
         "stability limit predicted by Padé (1-6) and cascaded-lag (1-10) delay models",
     ),
+    "criteria": (
+        "criteria_cmd",
+        "Hurwitz, Mikhailov, Nyquist and Bode criteria with the delay, against τ*",
+    ),
     "critical-gain": (
         "critical_gain_cmd",
         "the loop gain at the stability limit for a fixed delay, exact and approximated",
@@ -101,8 +105,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         # Bad input is reported in one line, never as a traceback.
         print(f"ncs-testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
+    except BrokenPipeError:  # the reader went away (``| head``): not an error of the command
+        return 0
     except OSError as exc:  # an output folder that cannot be made, a file that cannot be read
         print(f"ncs-testbed {args.command}: error: {exc}", file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return 0

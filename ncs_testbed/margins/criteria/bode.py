@@ -193,8 +193,9 @@ class BodeMargins:
         The frequency range searched for phase crossovers, rad/s.
     search_stop : str
         Why the search ended: ``"range"`` (no delay term: 10³ beyond the root moduli),
-        ``"gain"`` (1/|L| exceeded 10⁶ times the smallest gain margin where |L| decreases
-        monotonically), ``"frequency"`` (the frequency bound) or ``"count"``
+        ``"gain"`` (1/|L| exceeded 10⁶ times the smallest gain margin, or |L| fell below
+        10⁻¹⁵⁰, where |L| decreases monotonically), ``"frequency"`` (the frequency bound) or
+        ``"count"``
         (:data:`MAX_PHASE_CROSSOVERS` found).
     gain_margin_is_smallest : bool
         Whether no phase crossover beyond search_limit can have a smaller gain margin: the
@@ -759,6 +760,10 @@ def _segment_grid(resp: _Response, a: float, b: float) -> np.ndarray:
     return np.unique(grid)
 
 
+# |L| below which the phase search stops even before a crossover is found (see above).
+_NEGLIGIBLE_GAIN = 1e-150
+
+
 def _phase_crossings(
     resp: _Response, start: float, bound: float, mono: float
 ) -> tuple[tuple[PhaseCrossing, ...], float, str]:
@@ -779,10 +784,12 @@ def _phase_crossings(
             return tuple(kept), kept[-1].omega, "count"
         if resp.delay == 0.0 and b >= bound:
             return tuple(found), b, "range"
-        if resp.delay > 0.0 and b >= mono and found:
-            smallest = min(c.gain_margin for c in found)
+        if resp.delay > 0.0 and b >= mono:
+            smallest = min((c.gain_margin for c in found), default=math.inf)
             tail = float(resp.magnitude(np.array([b]))[0])
-            if tail * GAIN_STOP_RATIO * smallest < 1.0:
+            # A crossover where |L| is below _NEGLIGIBLE_GAIN has a gain margin beyond any
+            # that matters, and searching on towards a tiny delay's π/T would overflow.
+            if tail < _NEGLIGIBLE_GAIN or tail * GAIN_STOP_RATIO * smallest < 1.0:
                 return tuple(found), b, "gain"
         if b >= bound:
             return tuple(found), b, "frequency"
@@ -814,7 +821,7 @@ def _crossings_on(
     omegas = _bisect(turns, np.array(levels, dtype=float), np.array(lows), np.array(highs))
     gains = resp.magnitude(omegas)
     return [
-        PhaseCrossing(float(w), k, d, float(g), float(1.0 / g))
+        PhaseCrossing(float(w), k, d, float(g), math.inf if g == 0.0 else float(1.0 / g))
         for w, k, d, g in zip(omegas, levels, directions, gains, strict=True)
     ]
 
