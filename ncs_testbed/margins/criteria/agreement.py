@@ -197,8 +197,8 @@ def assess(loop: DelayedLoop, *, approximations: bool = True) -> CriteriaReport:
         nyq_verdict = Verdict("Nyquist", False, None, None, f"on the stability boundary: {exc}")
     bode = bode_margins(loop)
     verdicts = (
-        _polynomial_verdict("Hurwitz", h, stable, _hurwitz_note(h)),
-        _polynomial_verdict("Mikhailov", m, stable, m.verdict),
+        _polynomial_verdict("Hurwitz", h, stable, _hurwitz_note(h), t > 0.0),
+        _polynomial_verdict("Mikhailov", m, stable, m.verdict, t > 0.0),
         nyq_verdict,
         _bode_verdict(bode, direct, stable),
     )
@@ -222,10 +222,12 @@ def _hurwitz_note(h: HurwitzResult) -> str:
 
 
 def _polynomial_verdict(
-    name: str, result: HurwitzResult | MikhailovResult, stable: bool, note: str
+    name: str, result: HurwitzResult | MikhailovResult, stable: bool, note: str, delayed: bool
 ) -> Verdict:
     if not result.applicable or result.stable is None:
-        return Verdict(name, False, None, None, result.reason or result.verdict)
+        # The full reason stays in the criterion's own result (and its JSON).
+        short = "T > 0: P(s) + Q(s)e^{-sT} is not a polynomial" if delayed else ""
+        return Verdict(name, False, None, None, short or result.reason or result.verdict)
     return Verdict(name, True, result.stable, result.stable == stable, note)
 
 
