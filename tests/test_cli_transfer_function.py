@@ -73,3 +73,28 @@ def test_critical_gain_needs_a_delay(capsys: pytest.CaptureFixture[str]) -> None
     with pytest.raises(SystemExit):
         main(["critical-gain", "--num", "1", "--den", "1", "1"])
     assert "--delay" in capsys.readouterr().err
+
+
+def test_critical_gain_of_the_default_loop_at_its_delay_margin(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # At T = τ* the loop is at its limit with its own gains, so K* = 1 and ω = ω_c: two
+    # independent computations (critical gain, direct method) meet; τ* is given to 12 digits,
+    # so 1e-9 relative.
+    margin = _json(capsys, "margin", "--json")
+    tau = f"{margin['tau_star']:.12f}"
+    out = _json(capsys, "critical-gain", "--delay", tau, "--json")
+    assert out["exact"]["k"] == pytest.approx(1.0, rel=1e-9)
+    assert out["exact"]["omega"] == pytest.approx(margin["omega_c"], rel=1e-9)
+
+
+def test_critical_gain_of_a_lab_motor(capsys: pytest.CaptureFixture[str]) -> None:
+    # The K* found is checked internally against the direct method (stable just below,
+    # unstable just above); here it must also scale the loop to the limit: the scaled loop's
+    # delay margin is the delay asked for.
+    out = _json(capsys, "critical-gain", "--motor", "lab-1", "--delay", "0.01", "--json")
+    k = out["exact"]["k"]
+    margin = _json(
+        capsys, "margin", "--motor", "lab-1", "--kp", str(0.3 * k), "--ki", str(k), "--json"
+    )
+    assert margin["tau_star"] == pytest.approx(0.01, rel=1e-9)
