@@ -25,6 +25,17 @@ does without its recorder.
 ``namespace:=NS`` puts every node (the time owner too) under ``/NS``, as ``ncs-testbed run
 --namespace NS`` does; the enumerated arguments declare their choices, so ``ros2 launch``
 refuses a misspelt one before any node starts.
+
+``kp``, ``ki`` and ``setpoint`` left empty are the motor's defaults, as in ``ncs-testbed run``
+(``ncs_testbed.spec.motor_defaults``: document 000's for ``ayasun``, from the nameplate for a
+lab motor). ``load_scenario:=load_in_steady_state`` (or ``no_load``, ``load_at_start``, ``2.1``
+… ``2.3``: document 003 §3.6 item 2) gives the motor its ``load_torque``, with ``load_on``,
+``load_off`` (s), ``load_fraction`` (I_S/I_load) and ``load_torque`` (N·m) as the ``--load-*``
+options of ``ncs-testbed run``; the params file's ``load_scenario`` section works the same way.
+Here the times count from the motor's start (there is no separate set-point step), and the
+defaults derived from the duration use the ``duration`` argument. The scenario is turned into
+the schedule by ``ncs_testbed.spec``, the same code as the run's, imported when the launch
+description is evaluated (the package is installed next to this file).
 """
 
 # `launch.launch_description` rather than `from launch import ...`: ruff would take the bare
@@ -39,9 +50,9 @@ PACKAGE = "ncs_testbed"
 
 # Launch arguments: name -> (default, description). Defaults are those of `ncs-testbed run`.
 ARGUMENTS = {
-    "kp": ("0.3", "proportional gain, V per rad/s"),
-    "ki": ("1.0", "integral gain, V per rad"),
-    "setpoint": ("10.0", "speed reference from the start, rad/s (the launcher steps to it)"),
+    "kp": ("", "proportional gain, V per rad/s (empty: the motor's default; ayasun 0.3)"),
+    "ki": ("", "integral gain, V per rad (empty: the motor's default; ayasun 1.0)"),
+    "setpoint": ("", "speed reference from the start, rad/s (empty: the motor's; ayasun 10)"),
     "delay_feedback": ("0.0", "constant delay tau_B of the feedback relay, s"),
     "delay_feedforward": ("0.0", "constant delay tau_F of the feedforward relay, s"),
     "params_file": ("", "ROS 2 parameters YAML given to every node (empty: none)"),
@@ -56,6 +67,11 @@ ARGUMENTS = {
     "feedforward_loss_model": ("none", "loss model of the feedforward relay"),
     "feedback_order": ("fifo", "release order of the feedback relay"),
     "feedforward_order": ("fifo", "release order of the feedforward relay"),
+    "load_scenario": ("", "document 003 load scenario (empty: none, or the params file's)"),
+    "load_on": ("", "load switch-on time, s from the start (empty: the scenario's default)"),
+    "load_off": ("", "load switch-off time, s (empty: the scenario's default)"),
+    "load_fraction": ("", "I_S / I_load of a lab motor (empty: 1, the rated load)"),
+    "load_torque": ("", "load torque while on, N·m, instead of load_fraction (ayasun needs it)"),
 }
 # The values an enumerated argument may take: the cores' own tuples (a test checks them against
 # pi_controller.law.INTEGRATORS, delay_relay.models.DELAY_KINDS and the others), written out as
@@ -65,8 +81,11 @@ _LOSS_KINDS = ("none", "bernoulli", "gilbert_elliott")
 _ORDERS = ("fifo", "reorder", "drop_stale")
 _MOTORS = ("ayasun", "lab-1", "lab-2", "lab-3", "lab-4", "lab-5", "lab-6", "lab-7", "lab-8",
            "lab-9", "lab-10", "lab-11", "lab-12")  # fmt: skip
+# ncs_testbed.spec.LOAD_SCENARIO_NAMES, and "" for none.
+_LOAD_SCENARIOS = ("", "no_load", "load_at_start", "load_in_steady_state", "2.1", "2.2", "2.3")
 CHOICES = {
     "time_mode": ("wall", "lockstep"),
+    "load_scenario": _LOAD_SCENARIOS,
     "motor": _MOTORS,
     "integrator": ("forward", "backward", "tustin"),
     "feedback_delay_model": _DELAY_KINDS,
@@ -141,11 +160,48 @@ def _relay(name: str, input_topic: str, output_topic: str, delay: str, seed: int
     )
 
 
+def _number(context, name: str) -> float | None:
+    """A numeric launch argument, None when empty."""
+    text = LaunchConfiguration(name).perform(context).strip()
+    if not text:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"launch argument {name}:={text!r} is not a number") from None
+
+
+def _motor_settings(context, params_file: str) -> tuple[dict, dict]:
+    """The motor's load_torque (if any) and the controller's kp, ki and setpoint."""
+    # The run's own code, so that the launch file and ncs-testbed run agree to the bit.
+    from ncs_testbed.spec import LoadScenario, LoopSpec, motor_defaults
+
+    motor = LaunchConfiguration("motor").perform(context)
+    name = LaunchConfiguration("load_scenario").perform(context)
+    fields = ("t_on", "t_off", "fraction", "torque")
+    values = [_number(context, f"load_{k}") for k in ("on", "off", "fraction", "torque")]
+    if not name and any(v is not None for v in values):
+        raise ValueError("load_on, load_off, load_fraction and load_torque need load_scenario")
+    scenario = LoadScenario(name, **dict(zip(fields, values, strict=True))) if name else None
+    spec = LoopSpec(
+        motor=motor,
+        duration=_number(context, "duration") or 0.0,
+        params_file=params_file or None,
+        load=scenario,
+    )
+    steps = spec.load_schedule().to_flat()
+    defaults = motor_defaults(motor)
+    gains = {k: _number(context, k) for k in ("kp", "ki", "setpoint")}
+    controller = {k: defaults[k] if v is None else v for k, v in gains.items()}
+    return ({"load_torque": steps} if steps else {}), controller
+
+
 def _nodes(context):
     # The params file comes last, as in the launcher (--params-file after the -p values): the
     # later source wins, so the file's values take precedence over the launch arguments
     # (keys: the node names, or /**).
     params_file = LaunchConfiguration("params_file").perform(context)
+    load, gains = _motor_settings(context, params_file)
     lockstep = LaunchConfiguration("time_mode").perform(context) == "lockstep"
     mode = {"use_sim_time": True, "time_mode": "lockstep"} if lockstep else {}
     common = [mode, *([params_file] if params_file else [])]
@@ -173,7 +229,7 @@ def _nodes(context):
             name="dc_motor_sim",
             namespace=LaunchConfiguration("namespace"),
             output="screen",
-            parameters=[{**MOTOR, "motor": LaunchConfiguration("motor")}, *common],
+            parameters=[{**MOTOR, "motor": LaunchConfiguration("motor"), **load}, *common],
         ),
         Node(
             package=PACKAGE,
@@ -182,13 +238,7 @@ def _nodes(context):
             namespace=LaunchConfiguration("namespace"),
             output="screen",
             parameters=[
-                {
-                    **CONTROLLER,
-                    "integrator": LaunchConfiguration("integrator"),
-                    "kp": _double("kp"),
-                    "ki": _double("ki"),
-                    "setpoint": _double("setpoint"),
-                },
+                {**CONTROLLER, "integrator": LaunchConfiguration("integrator"), **gains},
                 *common,
             ],
         ),

@@ -53,6 +53,7 @@ def test_declared_arguments():
         "time_mode", "duration", "namespace", "motor", "integrator",
         "feedback_delay_model", "feedforward_delay_model", "feedback_loss_model",
         "feedforward_loss_model", "feedback_order", "feedforward_order",
+        "load_scenario", "load_on", "load_off", "load_fraction", "load_torque",
     }  # fmt: skip
     assert ARGUMENTS["namespace"][0] == ""  # the root, as without the argument
 

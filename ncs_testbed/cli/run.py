@@ -15,6 +15,8 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from dc_motor_sim.load import LoadSchedule
+from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
 from ncs_testbed.cli.run_structure import (
     MOTOR_ONLY,
@@ -22,11 +24,18 @@ from ncs_testbed.cli.run_structure import (
     run_structure,
     structure_spec_from_args,
 )
-from ncs_testbed.cli.values import count, finite, positive
+from ncs_testbed.cli.values import count, finite, nonnegative, positive
 from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
-from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
+from ncs_testbed.spec import (
+    LOAD_SCENARIO_NAMES,
+    LoadScenario,
+    LoopSpec,
+    RelaySpec,
+    SpecError,
+    motor_defaults,
+)
 from ncs_testbed.structure_spec import StructureSpec
 
 __all__ = ["delay_fields", "parse_model", "register", "run"]
@@ -99,15 +108,25 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="motor: document 000's DC motor loop (default); structure: document 001's shear "
         "frame with delayed sensor channels",
     )
-    g = p.add_argument_group("controller and motor")
-    g.add_argument("--kp", type=finite, default=0.3, help="proportional gain (default 0.3)")
-    g.add_argument("--ki", type=finite, default=1.0, help="integral gain, V/rad (1.0)")
+    g = p.add_argument_group(
+        "controller and motor",
+        "Unset, --kp, --ki and --setpoint are the motor's defaults: for ayasun document 000's "
+        "0.3 V·s/rad, 1.0 V/rad and 10 rad/s; for a lab motor (document 003, whose k_M = 1/KΦ "
+        "is about 0.4 (rad/s)/V, so that document 000's gains give it a loop gain of 0.1) "
+        "Kp = KΦ (eq. 3.20, Kp·k_M = 1), Ki = Kp/T_M (eq. 3.24) and half the rated speed "
+        "ω_load/2 (eq. 3.18), where the rated load still leaves the voltage limit headroom "
+        "(lab-1: Kp = 2.439, Ki = 27.59, 39.27 rad/s; delay margin 130 ms).",
+    )
+    g.add_argument(
+        "--kp", type=finite, default=None, help="proportional gain, V·s/rad (motor default)"
+    )
+    g.add_argument("--ki", type=finite, default=None, help="integral gain, V/rad (motor default)")
     g.add_argument("--integrator", default="backward", help="forward, backward or tustin")
     g.add_argument(
         "--setpoint",
         type=finite,
-        default=10.0,
-        help="speed step, rad/s, within 2 x the motor's no-load speed (10)",
+        default=None,
+        help="speed step, rad/s, within 2 x the motor's no-load speed (motor default)",
     )
     g.add_argument("--motor", default="ayasun", help="ayasun or lab-1 ... lab-12")
     g.add_argument("--rate-hz", type=finite, default=1000.0, help="motor sampling rate (1000)")
@@ -149,6 +168,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
     )
+    _add_load_options(p)
     g = p.add_argument_group("run")
     g.add_argument(
         "--time-mode",
@@ -176,11 +196,88 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--params-file", default=None, help="ROS 2 parameters YAML for all nodes")
     g.add_argument("--out", default=None, help="run folder (default runs/<time>)")
     g.add_argument("--record", default=None, metavar="PATH", help="record the run to MCAP")
+    g.add_argument(
+        "--report",
+        default=None,
+        metavar="DIR",
+        help="write DIR/report.md and PNG plots of speed, armature current and load torque, "
+        "with the step and load specifications read from the recording (records to --record, "
+        "or OUT/run.mcap)",
+    )
     g.add_argument("--startup-timeout", type=positive, default=30.0, help="s to wait for the loop")
     g.add_argument("--json", action="store_true", help="print the summary as JSON")
     g.add_argument("--no-status", action="store_true", help="no live status line")
     add_run_options(p)
     p.set_defaults(run=run, motor_defaults={n: p.get_default(n) for n in MOTOR_ONLY})
+
+
+def _add_load_options(p: argparse.ArgumentParser) -> None:
+    """Document 003's load scenarios (§3.6 item 2), times from the set-point step."""
+    g = p.add_argument_group(
+        "load (document 003, §3.6 item 2)",
+        "The load torque M_R = KΦ·I_S (eq. 3.15) of a lab motor, I_S = F·I_load (Table 3.1), "
+        "switched at times counted from the set-point step (t = 0). The ayasun motor has no "
+        "nameplate, so no I_load: give it --load-torque. A params file may hold the same in a "
+        "load_scenario section (docs/nodes.md); the file must then not set load_torque.",
+    )
+    g.add_argument(
+        "--load-scenario",
+        choices=LOAD_SCENARIO_NAMES,
+        default=None,
+        metavar="NAME",
+        help="no_load (2.1), load_at_start (2.2: on with the step, to the end or --load-off) or "
+        "load_in_steady_state (2.3: on at --load-on, off at --load-off)",
+    )
+    g.add_argument(
+        "--load-on",
+        type=nonnegative,
+        default=None,
+        metavar="S",
+        help="load switch-on time, s (load_in_steady_state: default 1/3 of --duration; "
+        "load_at_start: 0)",
+    )
+    g.add_argument(
+        "--load-off",
+        type=positive,
+        default=None,
+        metavar="S",
+        help="load switch-off time, s, before the end (load_in_steady_state: default 2/3 of "
+        "--duration; load_at_start: default none, the load stays to the end)",
+    )
+    g.add_argument(
+        "--load-fraction",
+        type=positive,
+        default=None,
+        metavar="F",
+        help="I_S = F·I_load (default 1: the rated load of document 003)",
+    )
+    g.add_argument(
+        "--load-torque",
+        type=positive,
+        default=None,
+        metavar="NM",
+        help="the load torque while on, N·m, instead of --load-fraction (needed for ayasun)",
+    )
+
+
+_LOAD_OPTIONS = ("load_on", "load_off", "load_fraction", "load_torque")
+
+
+def _load_from_args(args: argparse.Namespace) -> LoadScenario | None:
+    """The LoadScenario of the --load-* options, or None (SpecError for a stray option)."""
+    given = [n for n in _LOAD_OPTIONS if getattr(args, n, None) is not None]
+    if args.load_scenario is None:
+        if given:
+            names = ", ".join("--" + n.replace("_", "-") for n in given)
+            raise SpecError(f"{names} need(s) --load-scenario")
+        return None
+    return LoadScenario(
+        name=args.load_scenario,
+        t_on=args.load_on,
+        t_off=args.load_off,
+        fraction=args.load_fraction,
+        torque=args.load_torque,
+    )
 
 
 def delay_fields(text: str) -> dict[str, Any]:
@@ -226,11 +323,12 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         raise SpecError(f"--duration must be a positive number of s, got {args.duration}")
     if args.seed < 0:
         raise SpecError(f"--seed must be >= 0, got {args.seed}")
+    defaults = motor_defaults(args.motor)
     spec = LoopSpec(
-        kp=args.kp,
-        ki=args.ki,
+        kp=defaults["kp"] if args.kp is None else args.kp,
+        ki=defaults["ki"] if args.ki is None else args.ki,
         integrator=args.integrator,
-        setpoint=args.setpoint,
+        setpoint=defaults["setpoint"] if args.setpoint is None else args.setpoint,
         motor=args.motor,
         rate_hz=args.rate_hz,
         command_timeout=args.command_timeout,
@@ -245,25 +343,43 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         realtime_priority=_default_priority(args.realtime_priority)
         if args.time_mode == "wall" or args.realtime_priority is not None
         else 0,
-        record=str(Path(args.record).resolve()) if args.record else None,
+        record=_record_path(args),
         time_mode=args.time_mode,
         duration=args.duration,
         lockstep_timeout=args.lockstep_timeout,
         namespace=args.namespace,
+        load=_load_from_args(args),
     )
     spec.validate()
     return spec
 
 
+def _record_path(args: argparse.Namespace) -> str | None:
+    """--record, or OUT/run.mcap when a report is asked for (it is read from the recording)."""
+    if args.record:
+        return str(Path(args.record).resolve())
+    if getattr(args, "report", None):
+        return str((_out_dir(args) / "run.mcap").resolve())
+    return None
+
+
+def _out_dir(args: argparse.Namespace) -> Path:
+    """--out, or runs/run-<time>, fixed once per invocation."""
+    if not args.out:
+        args.out = f"runs/run-{datetime.now():%Y%m%d-%H%M%S}"
+    return Path(args.out)
+
+
 def run(args: argparse.Namespace) -> int:
     """Validate, start, watch, summarise; returns the exit code."""
     if args.system == "structure":
+        _refuse_motor_load_options(args)
         # SpecError (a ValueError) → exit 2 before anything starts.
         spec = structure_spec_from_args(args, _relay, args.motor_defaults)
     else:
         _refuse_structure_options(args)
         spec = spec_from_args(args)
-    out = Path(args.out or f"runs/run-{datetime.now():%Y%m%d-%H%M%S}")
+    out = _out_dir(args)
     show = not args.no_status and sys.stderr.isatty()
     # Ctrl-C or SIGTERM ends the run early but cleanly: teardown and a summary, exit 130.
     stop = threading.Event()
@@ -277,6 +393,14 @@ def run(args: argparse.Namespace) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _refuse_motor_load_options(args: argparse.Namespace) -> None:
+    """The load scenarios and the report are the motor loop's: an error with the structure."""
+    given = [n for n in ("load_scenario", *_LOAD_OPTIONS, "report") if getattr(args, n, None)]
+    if given:
+        names = ", ".join("--" + n.replace("_", "-") for n in given)
+        raise SpecError(f"{names}: the motor loop's option(s), not the structure's")
 
 
 def _refuse_structure_options(args: argparse.Namespace) -> None:
@@ -315,15 +439,29 @@ def _run(
         if spec.record and not mon.wait_for_recorder(args.startup_timeout, stop):
             print("ncs-testbed run: warning: the recorder has not subscribed to every topic",
                   file=sys.stderr)  # fmt: skip
+        switch = _LoadSwitch(mon, spec)
         try:
-            start_ns = mon.step_setpoint(spec.setpoint)
-        except (SetpointError, TimeoutError) as exc:
+            if not switch.ready(args.startup_timeout):
+                return _abort(loop, loop.group.failed(), "the motor's parameter service is absent")
+            if switch.pending:
+                # Published, switched, then confirmed: a load at t = 0 comes with the step, not a
+                # confirmation (a diagnostics period) later. The topic is transient-local.
+                start_ns = mon.publish_setpoint(spec.setpoint)
+                switch.switch_due(start_ns)
+                mon.confirm_setpoint(spec.setpoint, start_ns, args.startup_timeout)
+            else:
+                start_ns = mon.step_setpoint(spec.setpoint)
+        except (SetpointError, TimeoutError, RuntimeError) as exc:
             # A frozen node is the cause worth naming, when there is one.
             silent = "; ".join(s.describe() for s in loop.not_responding())
             return _abort(loop, loop.group.failed(), silent or str(exc))
         deadline = time.monotonic() + args.duration
         while (left := deadline - time.monotonic()) > 0 and not stop.is_set():
-            mon.spin_for(min(left, 0.2))
+            mon.spin_for(min(left, 0.2, switch.next_in(start_ns)))
+            try:
+                switch.switch_due(start_ns)
+            except RuntimeError as exc:
+                return _abort(loop, loop.group.failed(), str(exc))
             if (failed := loop.group.failed()) is not None:
                 return _abort(loop, failed, "a node exited during the run")
             try:
@@ -346,12 +484,120 @@ def _run(
     summary["out"] = str(out)
     summary["realtime_priority"] = spec.realtime_priority
     summary["recording"] = spec.record
-    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
+    _finish(summary, spec, args, out, switch.applied(), start_ns)
     if args.json:
         emit_json(summary)
     else:
         print(_as_text(summary))
     return 130 if interrupted else 0
+
+
+def _finish(
+    summary: dict[str, Any],
+    spec: LoopSpec,
+    args: argparse.Namespace,
+    out: Path,
+    applied: LoadSchedule,
+    t0_ns: int,
+) -> None:
+    """The load and the report into the summary; the summary into OUT/summary.json."""
+    chosen = spec.load_scenario()
+    if chosen is not None:
+        summary["load"] = {
+            "scenario": chosen.canonical,
+            "description": chosen.describe(spec.motor, spec.duration),
+            "applied": [list(step) for step in applied.steps],
+        }
+    if args.report:
+        summary["report"] = _write_report(spec, Path(args.report), applied, t0_ns)
+    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
+
+
+def _write_report(spec: LoopSpec, folder: Path, applied: LoadSchedule, t0_ns: int) -> dict:
+    """DIR/report.md, its figures and analysis.json, from the run's recording."""
+    # matplotlib is imported only when a report is asked for.
+    from ncs_testbed.experiments.run_report import analyse_run, load_trace, write_run_report
+
+    trace = load_trace(spec.record, namespace=spec.ns, t0_ns=t0_ns, t_end=spec.duration)
+    analysis = analyse_run(
+        trace, get_motor(spec.motor), kp=spec.kp, ki=spec.ki, setpoint=spec.setpoint,
+        schedule=applied, v_max=spec.v_max_applied(),
+    )  # fmt: skip
+    chosen = spec.load_scenario()
+    header = [
+        f"motor {spec.motor}, Kp = {spec.kp:.6g} V·s/rad, Ki = {spec.ki:.6g} V/rad "
+        f"({spec.integrator}), set-point {spec.setpoint:.6g} rad/s, v_max "
+        f"{spec.v_max_applied():g} V",
+        f"sampling {spec.rate_hz:g} Hz, delay τ_B + τ_F = {spec.mean_delay() * 1e3:g} ms, "
+        f"{spec.time_mode} mode",
+        "load: " + (chosen.describe(spec.motor, spec.duration) if chosen else "none"),
+        f"recording: {spec.record}",
+    ]
+    files = write_run_report(folder, trace, analysis, applied, header=header)
+    files["analysis"] = folder / "analysis.json"
+    data = finite_or_none(analysis.as_dict())
+    files["analysis"].write_text(json.dumps(data, indent=2))
+    return {"files": {k: str(v) for k, v in files.items()}, **data}
+
+
+class _LoadSwitch:
+    """Wall mode: the load switched at its instants after the step, by the motor's service.
+
+    The motor's ``load_torque`` times count from its own start, which comes before the step by
+    the loop's discovery, an unknown time. So each switch sets ``load_torque = [0.0, T]``, a
+    step at the motor's start, already past, which the motor applies at once. The instant kept
+    is that of the acknowledgement: one DDS hop after the motor applied the switch.
+    """
+
+    def __init__(self, mon: Any, spec: LoopSpec) -> None:
+        self._mon = mon
+        self.pending = [] if spec.lockstep else list(spec.load_schedule().steps)
+        self._applied: list[tuple[float, float]] = []
+        self._client = None
+        if self.pending:
+            from rcl_interfaces.srv import SetParameters
+
+            self._client = mon.node.create_client(
+                SetParameters, f"{spec.ns}/dc_motor_sim/set_parameters"
+            )
+
+    def ready(self, timeout_s: float) -> bool:
+        """Whether the motor's parameter service answers (True when nothing is to switch)."""
+        return self._client is None or self._mon.spin_until(
+            self._client.service_is_ready, timeout_s
+        )
+
+    def next_in(self, start_ns: int) -> float:
+        """Seconds until the next switch (inf when none is left)."""
+        if not self.pending:
+            return math.inf
+        return max(self.pending[0][0] - (time.time_ns() - start_ns) * 1e-9, 0.0)
+
+    def switch_due(self, start_ns: int) -> None:
+        """Apply every switch that is due (RuntimeError if the motor refuses or is silent)."""
+        from rcl_interfaces.srv import SetParameters
+        from rclpy.parameter import Parameter
+
+        while self.pending and self.next_in(start_ns) <= 0.0:
+            _, torque = self.pending.pop(0)
+            request = SetParameters.Request()
+            value = Parameter("load_torque", Parameter.Type.DOUBLE_ARRAY, [0.0, float(torque)])
+            request.parameters = [value.to_parameter_msg()]
+            future = self._client.call_async(request)
+            if not self._mon.spin_until(future.done, 5.0):
+                raise RuntimeError("the motor did not answer the load switch within 5 s")
+            (result,) = future.result().results
+            if not result.successful:
+                raise RuntimeError(f"the motor refused the load switch: {result.reason}")
+            at = (time.time_ns() - start_ns) * 1e-9
+            # Strictly increasing, as a schedule must be, even for two switches in one tick.
+            if self._applied and at <= self._applied[-1][0]:
+                at = math.nextafter(self._applied[-1][0], math.inf)
+            self._applied.append((at, float(torque)))
+
+    def applied(self) -> LoadSchedule:
+        """The switches as made, s from the step, N·m."""
+        return LoadSchedule(tuple(self._applied))
 
 
 def _run_lockstep(spec: LoopSpec, args: argparse.Namespace, out: Path, stop) -> int:
@@ -376,7 +622,8 @@ def _run_lockstep(spec: LoopSpec, args: argparse.Namespace, out: Path, stop) -> 
         recording=spec.record,
         time_mode="lockstep",
     )
-    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=2))
+    # Sim time 0 is the step, and the motor ran the schedule exactly.
+    _finish(summary, spec, args, out, spec.load_schedule(), 0)
     if args.json:
         emit_json(summary)
     else:
@@ -435,6 +682,16 @@ def _as_text(s: dict[str, Any]) -> str:
             f"release error median {f(d.get('release_error_median_s'), ' µs', 1e6, '.0f')}, "
             f"p99 {f(d.get('release_error_p99_s'), ' µs', 1e6, '.0f')}"
         )
+    if "load" in s:
+        lines.append(f"  load: {s['load']['description']}")
+    if "report" in s:
+        for p in s["report"]["phases"]:
+            lines.append(
+                f"  {p['name']} ({p['start']:.3g}–{p['end']:.3g} s, M_R {p['torque']:.4g} N·m): "
+                f"ω {f(p['speed'], ' rad/s')} (static theory {f(p['predicted']['speed'])}), "
+                f"i_a {f(p['current'], ' A')} ({f(p['predicted']['current'])})"
+            )
+        lines.append(f"  report: {s['report']['files']['report']}")
     lines.append(
         f"  exit codes: {s['exit_codes']}" + (" (interrupted)" if s["interrupted"] else "")
     )
