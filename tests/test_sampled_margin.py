@@ -8,10 +8,13 @@ and PILaw), in integer ns, and its growth or decay is compared with the predicti
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from dc_motor_sim.model import AYASUN_2013
+from dc_motor_sim.presets import get_motor
 from dc_motor_sim.simulator import MotorSimulator
 from ncs_testbed.margins.characteristic import loop_equation
 from ncs_testbed.margins.direct_method import delay_margin
@@ -86,3 +89,16 @@ def test_gap_at_1_ms_is_close_to_half_a_period(integrator, low, high):
     assert low < ratio < high, ratio
     # The onset frequency stays that of the continuous loop (18.944 rad/s) within 0.5 %.
     assert m.omega == pytest.approx(18.944, rel=5e-3)
+
+
+@pytest.mark.parametrize("name", ["lab-1", "lab-7"])
+def test_unit_dc_loop_gain_is_delay_independent(name: str) -> None:
+    # P control with Kp·k_M = 1 (Kp = KΦ, document 003 eq. 3.25) puts |L| = 1 exactly at DC,
+    # where no delay can move a root (z^{-n} = 1 at z = 1). The overdamped lab motors have
+    # |L(jω)| < 1 for every ω > 0, so the continuous loop is delay-independent, and the sampled
+    # one must say so too rather than chase the DC point.
+    motor = get_motor(name)
+    continuous = delay_margin(loop_equation(motor, motor.K, 0.0))
+    assert continuous.classification == "delay-independent"
+    result = sampled_delay_margin(motor, motor.K, 0.0, h=1e-3)
+    assert math.isinf(result.tau_star_sampled)

@@ -77,6 +77,9 @@ _REFINE_SAMPLES = 4
 # of a well-conditioned cubic come out with an imaginary part of zero or a few ulps.
 _REAL_TOL = 1e-9
 _NEWTON_STEPS = 3
+# Roots x = ν² of W below this fraction of the largest are the DC point (see _compute_points):
+# ν below 1e-6 of the fastest unit-circle frequency.
+_ZERO_ROOT = 1e-12
 # Branch indices r scanned per block, and the largest r searched (when a branch never passes an
 # integer below it, the delay margin is beyond about _R_LIMIT oscillation periods: inf).
 _R_CHUNK = 64
@@ -156,7 +159,12 @@ class _Crossings:
         if w.size < 2:
             return np.empty((0, 2))
         roots = npoly.polyroots(w)
-        real = (np.abs(roots.imag) <= _REAL_TOL * np.abs(roots)) & (roots.real > 0.0)
+        # A root at x = 0 is the point z = 1, where z^{-n} = 1 for every delay: no crossing can
+        # happen there. When |P| = |Q| at DC (a loop gain of exactly 1) W has that root, and
+        # rounding puts it just above or below 0 from one f to the next: counted, it makes the
+        # number of branches flicker and the bisection below explode.
+        floor = _ZERO_ROOT * float(np.max(np.abs(roots)))
+        real = (np.abs(roots.imag) <= _REAL_TOL * np.abs(roots)) & (roots.real > floor)
         if not real.any():
             return np.empty((0, 2))
         # The eigenvalue solver gives each root to about eps times the largest one; Newton on
