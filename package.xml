@@ -33,6 +33,9 @@
   <!-- Sweeps on a cluster import dask.distributed, pinned in requirements.txt with dask: the
        cluster's workers must all run the same version, which a system package does not fix.
        no rosdep key: distributed (PyPI distributed, with dask) -->
+  <!-- python-control converts transfer functions to and from its own objects (imported only
+       when asked) and is the benchmark's comparison; rosdistro has no key for it.
+       no rosdep key: control (PyPI control) -->
 
   <test_depend>ament_index_python</test_depend>
   <test_depend>python3-pytest</test_depend>

@@ -174,7 +174,8 @@ def _number(context, name: str) -> float | None:
 def _motor_settings(context, params_file: str) -> tuple[dict, dict]:
     """The motor's load_torque (if any) and the controller's kp, ki and setpoint."""
     # The run's own code, so that the launch file and ncs-testbed run agree to the bit.
-    from ncs_testbed.spec import LoadScenario, LoopSpec, motor_defaults
+    from ncs_testbed.load_spec import LoadScenario, motor_defaults
+    from ncs_testbed.spec import LoopSpec
 
     motor = LaunchConfiguration("motor").perform(context)
     name = LaunchConfiguration("load_scenario").perform(context)

@@ -39,6 +39,7 @@ ROSDEP = {
     "mcap": "mcap",
     "mcap_ros2": "mcap_ros2",
     "distributed": "distributed",
+    "control": "control",
 }
 
 

@@ -20,6 +20,7 @@ from dc_motor_sim.parameters import PARAMETERS as MOTOR
 from delay_relay.parameters import DELAY_PARAMETERS, LOSS_PARAMETERS
 from delay_relay.parameters import PARAMETERS as RELAY
 from ncs_nodekit.table import TIME_MODE, Param, defaults
+from ncs_testbed.load_spec import motor_defaults
 from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.parameters import PARAMETERS as CONTROLLER
 
@@ -114,9 +115,13 @@ def test_launch_file_agrees_with_the_tables():
         for name, value in values.items():
             assert value == _expected(node, name), (node, name)
     args = {name: default for name, (default, _) in c["ARGUMENTS"].items()}
-    assert float(args["kp"]) == _default("pi_controller", "kp")
-    assert float(args["ki"]) == _default("pi_controller", "ki")
-    assert float(args["setpoint"]) == _expected("pi_controller", "setpoint")
+    # Empty gains and set-point mean the chosen motor's defaults; those of the default motor
+    # are the controller's table defaults.
+    assert args["kp"] == args["ki"] == args["setpoint"] == ""
+    defaults = motor_defaults(args["motor"])
+    assert defaults["kp"] == _default("pi_controller", "kp")
+    assert defaults["ki"] == _default("pi_controller", "ki")
+    assert defaults["setpoint"] == _expected("pi_controller", "setpoint")
     assert float(args["delay_feedback"]) == _default("delay_relay", "delay")
     assert float(args["delay_feedforward"]) == _default("delay_relay", "delay")
     assert args["time_mode"] == TIME_MODE.default

@@ -18,24 +18,23 @@ from typing import Any
 from dc_motor_sim.load import LoadSchedule
 from dc_motor_sim.presets import get_motor
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
+from ncs_testbed.cli.load_options import (
+    add_load_options,
+    load_from_args,
+    refuse_motor_load_options,
+)
 from ncs_testbed.cli.run_structure import (
     MOTOR_ONLY,
     add_run_options,
     run_structure,
     structure_spec_from_args,
 )
-from ncs_testbed.cli.values import count, finite, nonnegative, positive
+from ncs_testbed.cli.values import count, finite, positive
 from ncs_testbed.jsonable import finite_or_none
+from ncs_testbed.load_spec import motor_defaults
 from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.ros.lockstep_summary import summarize_lockstep
-from ncs_testbed.spec import (
-    LOAD_SCENARIO_NAMES,
-    LoadScenario,
-    LoopSpec,
-    RelaySpec,
-    SpecError,
-    motor_defaults,
-)
+from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 from ncs_testbed.structure_spec import StructureSpec
 
 __all__ = ["delay_fields", "parse_model", "register", "run"]
@@ -168,7 +167,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
     )
-    _add_load_options(p)
+    add_load_options(p)
     g = p.add_argument_group("run")
     g.add_argument(
         "--time-mode",
@@ -209,75 +208,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--no-status", action="store_true", help="no live status line")
     add_run_options(p)
     p.set_defaults(run=run, motor_defaults={n: p.get_default(n) for n in MOTOR_ONLY})
-
-
-def _add_load_options(p: argparse.ArgumentParser) -> None:
-    """Document 003's load scenarios (§3.6 item 2), times from the set-point step."""
-    g = p.add_argument_group(
-        "load (document 003, §3.6 item 2)",
-        "The load torque M_R = KΦ·I_S (eq. 3.15) of a lab motor, I_S = F·I_load (Table 3.1), "
-        "switched at times counted from the set-point step (t = 0). The ayasun motor has no "
-        "nameplate, so no I_load: give it --load-torque. A params file may hold the same in a "
-        "load_scenario section (docs/nodes.md); the file must then not set load_torque.",
-    )
-    g.add_argument(
-        "--load-scenario",
-        choices=LOAD_SCENARIO_NAMES,
-        default=None,
-        metavar="NAME",
-        help="no_load (2.1), load_at_start (2.2: on with the step, to the end or --load-off) or "
-        "load_in_steady_state (2.3: on at --load-on, off at --load-off)",
-    )
-    g.add_argument(
-        "--load-on",
-        type=nonnegative,
-        default=None,
-        metavar="S",
-        help="load switch-on time, s (load_in_steady_state: default 1/3 of --duration; "
-        "load_at_start: 0)",
-    )
-    g.add_argument(
-        "--load-off",
-        type=positive,
-        default=None,
-        metavar="S",
-        help="load switch-off time, s, before the end (load_in_steady_state: default 2/3 of "
-        "--duration; load_at_start: default none, the load stays to the end)",
-    )
-    g.add_argument(
-        "--load-fraction",
-        type=positive,
-        default=None,
-        metavar="F",
-        help="I_S = F·I_load (default 1: the rated load of document 003)",
-    )
-    g.add_argument(
-        "--load-torque",
-        type=positive,
-        default=None,
-        metavar="NM",
-        help="the load torque while on, N·m, instead of --load-fraction (needed for ayasun)",
-    )
-
-
-_LOAD_OPTIONS = ("load_on", "load_off", "load_fraction", "load_torque")
-
-
-def _load_from_args(args: argparse.Namespace) -> LoadScenario | None:
-    """The LoadScenario of the --load-* options, or None (SpecError for a stray option)."""
-    given = [n for n in _LOAD_OPTIONS if getattr(args, n, None) is not None]
-    if args.load_scenario is None:
-        if given:
-            names = ", ".join("--" + n.replace("_", "-") for n in given)
-            raise SpecError(f"{names} need(s) --load-scenario")
-        return None
-    return LoadScenario(
-        name=args.load_scenario,
-        t_on=args.load_on,
-        t_off=args.load_off,
-        fraction=args.load_fraction,
-        torque=args.load_torque,
-    )
 
 
 def delay_fields(text: str) -> dict[str, Any]:
@@ -348,7 +278,7 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         duration=args.duration,
         lockstep_timeout=args.lockstep_timeout,
         namespace=args.namespace,
-        load=_load_from_args(args),
+        load=load_from_args(args),
     )
     spec.validate()
     return spec
@@ -373,7 +303,7 @@ def _out_dir(args: argparse.Namespace) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Validate, start, watch, summarise; returns the exit code."""
     if args.system == "structure":
-        _refuse_motor_load_options(args)
+        refuse_motor_load_options(args)
         # SpecError (a ValueError) → exit 2 before anything starts.
         spec = structure_spec_from_args(args, _relay, args.motor_defaults)
     else:
@@ -395,14 +325,6 @@ def run(args: argparse.Namespace) -> int:
             signal.signal(sig, handler)
 
 
-def _refuse_motor_load_options(args: argparse.Namespace) -> None:
-    """The load scenarios and the report are the motor loop's: an error with the structure."""
-    given = [n for n in ("load_scenario", *_LOAD_OPTIONS, "report") if getattr(args, n, None)]
-    if given:
-        names = ", ".join("--" + n.replace("_", "-") for n in given)
-        raise SpecError(f"{names}: the motor loop's option(s), not the structure's")
-
-
 def _refuse_structure_options(args: argparse.Namespace) -> None:
     """Structure options given to the motor loop are an error, not silently ignored."""
     if args.sensor or args.ground or args.initial_velocity or args.undamped:
@@ -416,6 +338,7 @@ def _run(
     # This process joins DDS only in a wall-clock run: rclpy is imported here, not by a
     # lockstep run (which only supervises its processes).
     from ncs_testbed.ros.launcher import NotRespondingError, running_loop
+    from ncs_testbed.ros.load_switch import LoadSwitch
     from ncs_testbed.ros.monitor import SetpointError
     from ncs_testbed.ros.summary import status_line, summarize
 
@@ -439,7 +362,7 @@ def _run(
         if spec.record and not mon.wait_for_recorder(args.startup_timeout, stop):
             print("ncs-testbed run: warning: the recorder has not subscribed to every topic",
                   file=sys.stderr)  # fmt: skip
-        switch = _LoadSwitch(mon, spec)
+        switch = LoadSwitch(mon, spec)
         try:
             if not switch.ready(args.startup_timeout):
                 return _abort(loop, loop.group.failed(), "the motor's parameter service is absent")
@@ -538,66 +461,6 @@ def _write_report(spec: LoopSpec, folder: Path, applied: LoadSchedule, t0_ns: in
     data = finite_or_none(analysis.as_dict())
     files["analysis"].write_text(json.dumps(data, indent=2))
     return {"files": {k: str(v) for k, v in files.items()}, **data}
-
-
-class _LoadSwitch:
-    """Wall mode: the load switched at its instants after the step, by the motor's service.
-
-    The motor's ``load_torque`` times count from its own start, which comes before the step by
-    the loop's discovery, an unknown time. So each switch sets ``load_torque = [0.0, T]``, a
-    step at the motor's start, already past, which the motor applies at once. The instant kept
-    is that of the acknowledgement: one DDS hop after the motor applied the switch.
-    """
-
-    def __init__(self, mon: Any, spec: LoopSpec) -> None:
-        self._mon = mon
-        self.pending = [] if spec.lockstep else list(spec.load_schedule().steps)
-        self._applied: list[tuple[float, float]] = []
-        self._client = None
-        if self.pending:
-            from rcl_interfaces.srv import SetParameters
-
-            self._client = mon.node.create_client(
-                SetParameters, f"{spec.ns}/dc_motor_sim/set_parameters"
-            )
-
-    def ready(self, timeout_s: float) -> bool:
-        """Whether the motor's parameter service answers (True when nothing is to switch)."""
-        return self._client is None or self._mon.spin_until(
-            self._client.service_is_ready, timeout_s
-        )
-
-    def next_in(self, start_ns: int) -> float:
-        """Seconds until the next switch (inf when none is left)."""
-        if not self.pending:
-            return math.inf
-        return max(self.pending[0][0] - (time.time_ns() - start_ns) * 1e-9, 0.0)
-
-    def switch_due(self, start_ns: int) -> None:
-        """Apply every switch that is due (RuntimeError if the motor refuses or is silent)."""
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
-        while self.pending and self.next_in(start_ns) <= 0.0:
-            _, torque = self.pending.pop(0)
-            request = SetParameters.Request()
-            value = Parameter("load_torque", Parameter.Type.DOUBLE_ARRAY, [0.0, float(torque)])
-            request.parameters = [value.to_parameter_msg()]
-            future = self._client.call_async(request)
-            if not self._mon.spin_until(future.done, 5.0):
-                raise RuntimeError("the motor did not answer the load switch within 5 s")
-            (result,) = future.result().results
-            if not result.successful:
-                raise RuntimeError(f"the motor refused the load switch: {result.reason}")
-            at = (time.time_ns() - start_ns) * 1e-9
-            # Strictly increasing, as a schedule must be, even for two switches in one tick.
-            if self._applied and at <= self._applied[-1][0]:
-                at = math.nextafter(self._applied[-1][0], math.inf)
-            self._applied.append((at, float(torque)))
-
-    def applied(self) -> LoadSchedule:
-        """The switches as made, s from the step, N·m."""
-        return LoadSchedule(tuple(self._applied))
 
 
 def _run_lockstep(spec: LoopSpec, args: argparse.Namespace, out: Path, stop) -> int:

@@ -30,9 +30,9 @@ import numpy as np
 import pytest
 
 from dc_motor_sim.presets import get_lab_motor, get_motor
+from ncs_testbed.load_spec import motor_defaults
 from ncs_testbed.margins.sampled.model import spectral_radius
 from ncs_testbed.recording.arrays import load
-from ncs_testbed.spec import motor_defaults
 
 pytestmark = pytest.mark.integration
 
