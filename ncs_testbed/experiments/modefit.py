@@ -25,12 +25,27 @@ Decimation. Above ``max_samples`` samples, each block of k samples is replaced b
 a sum of exponentials this is exact: the block mean of z^n is an exponential with pole z^k and
 amplitude times G(s) = mean_{j<k} e^{s·j·h}, which is divided out. Unlike plain subsampling it
 also lowers the white-noise variance by k; modes must stay below the new Nyquist rate π/(k·h).
+
+Standard errors. The pencil is a smooth function of the samples, so to first order the dominant
+pole moves by δs = gᵀδy for a sensitivity vector g over the (decimated) samples, and
+Var σ = aᵀΣ_e a with a = Re g (Im g for ω) and Σ_e the noise covariance. For a least-squares
+fit g is a row of (JᵀJ)⁻¹Jᵀ (J the Jacobian of the model in σ, ω, amplitudes, offset) and this is
+the Gauss–Newton covariance s²·(JᵀJ)⁻¹; that formula is not used because the pencil is not the
+least-squares estimator: with L capped its spread is 1.6–2.1× the Gauss–Newton value (measured,
+1 kHz, 4 s, σ = −0.5 to 0.5 1/s), so it would understate the error by half. g follows from the
+perturbation of the signal subspace (as in Hua & Sarkar's own analysis), see
+:func:`_pole_sensitivity`. Σ_e is estimated from the residuals two ways, and the larger variance
+is reported (see :func:`_standard_errors`): white, s²·‖a‖² with s² = ‖r‖²/(N − p); and coloured,
+Σ_τ w_τ·γ̂(τ)·ρ_a(τ) over lags |τ| ≤ N/10 (γ̂ the residual autocovariance, ρ_a the
+autocorrelation of a, w the Bartlett window), the lag-window form of aᵀΣ_e a. Both rest on the
+residuals standing for the noise: modelling error left in them is counted as noise.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -45,6 +60,11 @@ _MIN_RUN = 3  # a flat run of this many equal samples at an extreme is clipping
 # Forcing order 12 on 40 records of pure white noise, the fitted pairs had rms·√N/σ_n of median
 # 1.7, 99th percentile 5.6, largest 10: a real mode must stand above this multiple.
 _AMP_FACTOR = 10.0
+# Lag window of the coloured-noise variance, as a fraction of the record: it must span the noise
+# correlation time (the Bartlett bias is about 2·ℓ/M for a correlation time of ℓ samples) and stay
+# short against the record (the variance estimate has a relative spread of about √(2M/3N), 26 %
+# at M = N/10, so 13 % on the standard error).
+_LAG_FRACTION = 10
 
 
 @dataclass(frozen=True)
@@ -72,6 +92,9 @@ class ModeFit:
         True when the fit passed every check.
     reason : str
         Empty when accepted, otherwise a one-line reason for the rejection.
+    sigma_se, omega_se : float
+        Standard errors of ``sigma`` (1/s) and ``omega`` (rad/s), first order in the noise, from
+        the residuals (see the module notes); NaN unless accepted.
     """
 
     sigma: float
@@ -84,6 +107,8 @@ class ModeFit:
     t_end: float
     accepted: bool
     reason: str
+    sigma_se: float = math.nan
+    omega_se: float = math.nan
 
     def as_dict(self) -> dict[str, float | int | bool | str]:
         """JSON-ready form, one key per attribute."""
@@ -130,8 +155,9 @@ def fit_dominant_mode(
     Returns
     -------
     ModeFit
-        The estimate. When rejected, ``sigma`` and ``omega`` still hold the best estimate there
-        is (NaN when there is none) and ``reason`` says why.
+        The estimate, with its standard errors when accepted. When rejected, ``sigma`` and
+        ``omega`` still hold the best estimate there is (NaN when there is none) and ``reason``
+        says why.
 
     Raises
     ------
@@ -153,9 +179,17 @@ def fit_dominant_mode(
     i1 = i0 + (i1 - i0) // k * k  # whole blocks only: drops fewer than k trailing samples
     tw, yw = t[i0:i1], y[i0:i1]
     yd = yw.reshape(-1, k).mean(axis=1)
-    z, order = _pencil_poles(yd, max_order)
-    fit = _amplitudes(yd, np.log(z.astype(complex)) / (k * h), h, k)
-    found = _judge(fit, yw, h, order, (float(tw[0]), float(tw[-1])), min_quality, omega_band)
+    pencil = _pencil_poles(yd, max_order)
+    fit = _amplitudes(yd, np.log(pencil.z.astype(complex)) / (k * h), h, k)
+    span = (float(tw[0]), float(tw[-1]))
+    found, i = _judge(fit, yw, h, pencil.order, span, min_quality, omega_band)
+    if found.accepted and i is not None:
+        try:
+            grad = _pole_sensitivity(pencil, complex(pencil.z[i])) / (pencil.z[i] * k * h)
+        except np.linalg.LinAlgError:  # defective pencil (repeated poles): no first-order se
+            return found
+        se = _standard_errors(grad, fit["resid"], 2 * pencil.z.size + 1)
+        return replace(found, sigma_se=se[0], omega_se=se[1])
     if cut and not found.accepted:
         return replace(found, reason=f"{found.reason} ({cut})")
     return found
@@ -229,7 +263,18 @@ def _window(
     return i0, i1, cut
 
 
-def _pencil_poles(y: np.ndarray, max_order: int) -> tuple[np.ndarray, int]:
+class _Pencil(NamedTuple):
+    """The poles of a matrix pencil and what their first-order sensitivity needs."""
+
+    z: np.ndarray  # poles per decimated sample
+    order: int  # M
+    hankel: np.ndarray  # column-centred Hankel matrix, (N − L) × (L + 1)
+    basis: np.ndarray  # V, its M dominant right singular vectors, (L + 1) × M
+    sv: np.ndarray  # their singular values, (M,)
+    shift: np.ndarray  # pinv(V[:-1])·V[1:], M × M, whose eigenvalues are the poles
+
+
+def _pencil_poles(y: np.ndarray, max_order: int) -> _Pencil:
     """Matrix-pencil poles of y (per decimated sample) after removing the constant, and M.
 
     L = N/3 is the variance-optimal pencil parameter (Hua & Sarkar), capped at _PENCIL_CAP so
@@ -242,11 +287,85 @@ def _pencil_poles(y: np.ndarray, max_order: int) -> tuple[np.ndarray, int]:
     _, s, vt = np.linalg.svd(np.linalg.qr(H, mode="r"))  # R has the singular triplets of H
     floor = max(_NOISE_FACTOR * float(np.median(s[max_order:])), _RTOL * float(s[0]))
     order = min(int(np.count_nonzero(s > floor)), max_order)
-    if order == 0:
-        return np.empty(0, dtype=complex), 0
     V = vt[:order].T
-    z = np.linalg.eigvals(np.linalg.lstsq(V[:-1], V[1:], rcond=None)[0])
-    return z[np.abs(z) > 1e-12], order  # a pole at 0 is gone after one sample (and has no log)
+    if order == 0:
+        return _Pencil(np.empty(0, dtype=complex), 0, H, V, s[:0], np.empty((0, 0)))
+    shift = np.linalg.lstsq(V[:-1], V[1:], rcond=None)[0]
+    z = np.linalg.eigvals(shift)
+    z = z[np.abs(z) > 1e-12]  # a pole at 0 is gone after one sample (and has no log)
+    return _Pencil(z, order, H, V, s[:order], shift)
+
+
+def _pole_sensitivity(pencil: _Pencil, zi: complex) -> np.ndarray:
+    """Sensitivity g of the pole ``zi`` of ``pencil``: δz = Σ_n g_n·δy_n to first order.
+
+    With the centred Hankel matrix H = UΣVᵀ (its M dominant triplets), the subspace moves by
+    δV = (I − VVᵀ)·δHᵀ·UΣ⁻¹, up to a rotation within it that leaves the poles unchanged. With
+    F = V₁⁺V₂ (V₁ = V[:-1], V₂ = V[1:]), its eigenvector r and left eigenvector l (lᵀr = 1) of
+    the eigenvalue z, δz = lᵀV₁⁺(δV₂ − z·δV₁)r = cᵀ·δH·(I − VVᵀ)q, with q = (J₂ − zJ₁)ᵀV₁⁺ᵀl
+    (J₁, J₂ the row selections giving V₁, V₂) and c = UΣ⁻¹r = HVΣ⁻²r. The column centring of H
+    drops out because c has zero mean, and δH[m, j] = δy[m + j], so g = c ∗ (I − VVᵀ)q (full
+    convolution, length N). The noise in the trailing singular values and the misfit of V₁F to
+    V₂ are left out: both enter at second order (a finite-difference check agrees to about 1 %).
+    """
+    w, right = np.linalg.eig(pencil.shift)
+    j = int(np.argmin(np.abs(w - zi)))  # eig and eigvals may order the same poles differently
+    left = np.linalg.inv(right)[j]
+    V = pencil.basis
+    a = np.linalg.pinv(V[:-1]).T @ left
+    q = np.zeros(V.shape[0], dtype=complex)
+    q[1:] += a
+    q[:-1] -= w[j] * a
+    q -= V @ (V.T @ q)
+    c = pencil.hankel @ (V @ (right[:, j] / pencil.sv**2))
+    return np.convolve(c, q)
+
+
+def _standard_errors(grad: np.ndarray, resid: np.ndarray, n_par: int) -> tuple[float, float]:
+    """Standard errors of σ and ω (1/s, rad/s) from their sensitivities and the residuals.
+
+    Parameters
+    ----------
+    grad : numpy.ndarray
+        Complex sensitivity of the continuous pole, δs = Σ_n grad_n·δy_n (1/s per unit of y).
+    resid : numpy.ndarray
+        Residuals of the fit on the same samples (unit of y).
+    n_par : int
+        Number of real parameters fitted, for the degrees of freedom of the noise variance.
+
+    Returns
+    -------
+    tuple of float
+        (sigma_se, omega_se), NaN when not finite.
+
+    Notes
+    -----
+    Var = Σ_{|τ|≤M} w_τ·γ̂(τ)·ρ(τ), with γ̂(τ) = Σ_n r_n r_{n+τ}/(N − n_par), ρ(τ) = Σ_n a_n a_{n+τ}
+    for a = Re grad (σ) or Im grad (ω), Bartlett weights w_τ = 1 − |τ|/(M + 1) and M = N/10. It
+    is aᵀΣ_e a with the noise covariance Σ_e, taken as stationary, estimated through a Bartlett
+    lag window: the lag-window counterpart of a split-record (batch-means) check with batches of
+    M samples. It counts the noise correlation within M samples, which the lag-0 (white) term
+    s²·‖a‖² alone misses. The larger of the two is reported. For white noise the lags τ ≥ 1 add
+    only estimation noise of zero mean, so taking the larger keeps the white value in the median
+    (measured 0.7 % above it) and removes half of that noise; noise positively correlated near ω
+    makes the lag-window value the larger. Scores gathered block by block (Σ_b (a_bᵀr_b)²) would
+    not do: the residuals are orthogonal to a in sum (the fit reproduces any change of its own
+    model), which biases such an estimate low by half (measured), whereas the products of
+    averages in γ̂·ρ are unaffected.
+    """
+    n = resid.size
+    lags = max(n // _LAG_FRACTION, 1)
+    size = 1 << (2 * n - 1).bit_length()  # zero padding: no circular wrap for lags < n
+    spec = np.abs(np.fft.rfft(np.stack([resid, grad.real, grad.imag]), size, axis=1)) ** 2
+    acov = np.fft.irfft(spec, size, axis=1)[:, : lags + 1]
+    gamma = acov[0] / max(n - n_par, 1)
+    weight = 1.0 - np.arange(lags + 1) / (lags + 1)
+    weight[1:] *= 2.0  # the lags −τ and τ
+    white = gamma[0] * acov[1:, 0]
+    coloured = acov[1:] @ (weight * gamma)
+    var = np.maximum(white, coloured)
+    se = [float(math.sqrt(v)) if math.isfinite(v) and v >= 0.0 else math.nan for v in var]
+    return se[0], se[1]
 
 
 def _amplitudes(yd: np.ndarray, s: np.ndarray, h: float, k: int) -> dict[str, np.ndarray]:
@@ -260,10 +379,19 @@ def _amplitudes(yd: np.ndarray, s: np.ndarray, h: float, k: int) -> dict[str, np
     B = np.ones((yd.size, s.size + 1), dtype=complex)
     B[:, 1:] = np.exp(np.subtract.outer(m, ref) * (s * k * h))
     coef = np.linalg.lstsq(B, yd.astype(complex), rcond=None)[0]
+    resid = yd - (B @ coef).real
     pair = np.where(s.imag != 0.0, math.sqrt(2.0), 1.0)  # a pair's real part carries √2 × |term|
     rms = np.sqrt(np.mean(np.abs(B[:, 1:] * coef[1:]) ** 2, axis=0)) * pair
     gain = np.exp(np.outer(s, h * np.arange(k))).mean(axis=1)  # block mean of e^{s·j·h}
-    return {"s": s, "a": coef[1:] / gain, "ref": ref * k, "offset": float(coef[0].real), "rms": rms}
+    offset = float(coef[0].real)
+    return {
+        "s": s,
+        "a": coef[1:] / gain,
+        "ref": ref * k,
+        "offset": offset,
+        "rms": rms,
+        "resid": resid,
+    }
 
 
 def _judge(
@@ -274,8 +402,11 @@ def _judge(
     span: tuple[float, float],
     min_quality: float,
     omega_band: tuple[float, float] | None,
-) -> ModeFit:
-    """Pick the dominant oscillatory mode, compute the quality, accept or reject."""
+) -> tuple[ModeFit, int | None]:
+    """Pick the dominant oscillatory mode, compute the quality, accept or reject.
+
+    Returns the fit and the index of the dominant mode in ``fit["s"]`` (None when there is none).
+    """
     s, a, ref, offset = fit["s"], fit["a"], fit["ref"], fit["offset"]
     n = np.arange(yw.size)
     model = np.full(yw.size, offset)
@@ -291,12 +422,12 @@ def _judge(
     noise = _AMP_FACTOR * float(np.std(resid)) / math.sqrt(yw.size)
     big = osc & (fit["rms"] > max(noise, 1e-7 * float(np.std(yw))))  # 1e-7: rounding, no noise
 
-    def result(i: int | None, accepted: bool, reason: str) -> ModeFit:
+    def result(i: int | None, accepted: bool, reason: str) -> tuple[ModeFit, int | None]:
         sig = om = amp = math.nan
         if i is not None:
             sig, om = float(s[i].real), float(s[i].imag)
             amp = float(2.0 * abs(a[i] * np.exp(-s[i] * h * ref[i])))
-        return ModeFit(sig, om, amp, offset, quality, order, *span, accepted, reason)
+        return ModeFit(sig, om, amp, offset, quality, order, *span, accepted, reason), i
 
     if not np.any(osc):
         if np.any(up):
