@@ -17,8 +17,10 @@ the error in :mod:`ncs_testbed.spec_error`; both are re-exported here, where run
 from __future__ import annotations
 
 import math
+import os
 import re
 import shutil
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,15 +44,21 @@ from ncs_testbed.spec_error import SpecError
 from pi_controller.law import INTEGRATORS
 
 __all__ = [
+    "CPU_AFFINITY_PRESETS",
     "LOAD_SCENARIO_NAMES",
+    "LOOP_NODE_NAMES",
     "LoadScenario",
     "LoopSpec",
     "RelaySpec",
     "SpecError",
+    "affinity_prefix",
+    "cpu_list",
     "in_namespace_with_owner",
     "lab_motor",
     "motor_defaults",
     "realtime_prefix",
+    "resolve_cpu_affinity",
+    "usable_cpus",
     "validate_namespace",
 ]
 
@@ -138,6 +146,168 @@ def realtime_prefix(priority: int) -> list[str]:
     return [chrt, "-f", str(priority)]
 
 
+CPU_AFFINITY_PRESETS = ("spread",)
+"""Named CPU placements of a wall run's nodes (see :meth:`LoopSpec.cpu_affinity_map`)."""
+
+# The processes of a motor loop run, as LoopSpec.nodes() names them ("*" in a mapping: the rest).
+LOOP_NODE_NAMES = ("recorder", "dc_motor_sim", "pi_controller", "feedback", "feedforward")
+_CPU_RANGE = re.compile(r"(\d+)(?:-(\d+))?")
+
+
+def cpu_list(value: str | Sequence[int]) -> tuple[int, ...]:
+    """CPU numbers, sorted and distinct, from ``taskset -c`` syntax ("0", "0-2,5") or integers.
+
+    Raises
+    ------
+    SpecError
+        If the list is empty, or an entry is not a CPU number >= 0 or an increasing range.
+    """
+    if isinstance(value, str):
+        cpus: list[int] = []
+        for item in value.split(","):
+            match = _CPU_RANGE.fullmatch(item.strip())
+            if match is None:
+                raise SpecError(
+                    f"CPU list {value!r}: {item.strip()!r} is not a CPU number or range "
+                    "(taskset -c syntax, e.g. 0 or 0-1,3)"
+                )
+            low = int(match.group(1))
+            high = low if match.group(2) is None else int(match.group(2))
+            if high < low:
+                raise SpecError(f"CPU list {value!r}: range {item.strip()} is decreasing")
+            cpus += range(low, high + 1)
+    elif isinstance(value, Sequence) and not isinstance(value, (bytes, bytearray)):
+        cpus = list(value)
+        for cpu in cpus:
+            if not (isinstance(cpu, int) and not isinstance(cpu, bool) and cpu >= 0):
+                raise SpecError(f"CPU list {value!r}: {cpu!r} is not a CPU number >= 0")
+    else:
+        raise SpecError(f"a CPU list must be a string or a sequence of integers, got {value!r}")
+    if not cpus:
+        raise SpecError(f"CPU list {value!r} is empty")
+    return tuple(sorted(set(cpus)))
+
+
+def usable_cpus() -> tuple[int, ...]:
+    """The CPUs this process may run on (its affinity mask; all online CPUs elsewhere)."""
+    if hasattr(os, "sched_getaffinity"):
+        return tuple(sorted(os.sched_getaffinity(0)))
+    return tuple(range(os.cpu_count() or 1))
+
+
+def _format_cpus(cpus: Sequence[int]) -> str:
+    """``taskset -c`` text of sorted CPU numbers: ranges of consecutive ones ("0-2,5")."""
+    parts: list[str] = []
+    start = prev = cpus[0]
+    for cpu in [*cpus[1:], None]:
+        if cpu is not None and cpu == prev + 1:
+            prev = cpu
+            continue
+        parts.append(str(start) if start == prev else f"{start}-{prev}")
+        if cpu is not None:
+            start = prev = cpu
+    return ",".join(parts)
+
+
+def affinity_prefix(cpus: Sequence[int]) -> list[str]:
+    """``taskset -c LIST``, so that the node and every thread it starts run on ``cpus`` only.
+
+    Raises
+    ------
+    SpecError
+        If the taskset command is missing.
+    """
+    taskset = shutil.which("taskset")
+    if taskset is None:
+        raise SpecError("cpu_affinity needs the taskset command (util-linux)")
+    return [taskset, "-c", _format_cpus(sorted(cpus))]
+
+
+def _parse_affinity_text(text: str) -> dict[str, tuple[int, ...]]:
+    """``NODE=LIST[;NODE=LIST...]`` → node name → CPUs (LIST in taskset -c syntax)."""
+    out: dict[str, tuple[int, ...]] = {}
+    for item in filter(None, (part.strip() for part in text.split(";"))):
+        name, eq, cpus = item.partition("=")
+        name = name.strip()
+        if not eq or not name:
+            raise SpecError(
+                f"cpu_affinity {text!r}: {item!r} is not NODE=CPUS; give a preset "
+                f"({', '.join(CPU_AFFINITY_PRESETS)}) or e.g. 'dc_motor_sim=1;*=0'"
+            )
+        if name in out:
+            raise SpecError(f"cpu_affinity {text!r}: {name} is given twice")
+        out[name] = cpu_list(cpus)
+    return out
+
+
+def resolve_cpu_affinity(
+    affinity: str | Mapping[str, str | Sequence[int]] | None,
+    names: Sequence[str],
+    usable: Sequence[int] | None = None,
+) -> dict[str, tuple[int, ...]]:
+    """Node name → the CPUs it is pinned to, for the nodes ``names`` of a run (absent: unpinned).
+
+    Parameters
+    ----------
+    affinity : str or mapping or None
+        None: no pinning. A preset: ``"spread"`` puts the motor alone on the highest usable CPU
+        and every other node on the remaining ones (on 2 CPUs: the motor on CPU 1, the rest on
+        CPU 0), so that the 1 kHz plant timer never waits for the controller, the relays or
+        the recorder. Otherwise node name → CPU list (``taskset -c`` text or integers), or the
+        same as text ``"NODE=LIST;NODE=LIST"``; the name ``*`` stands for every node not named.
+        On the 2-core host ``spread`` made the wall loop's latency worse, with or without
+        SCHED_FIFO (four nodes then share one CPU), and no pinning tried beat the scheduler's
+        own placement (``docs/results/wall_noise.md``), so None is the default.
+    names : sequence of str
+        The run's node names.
+    usable : sequence of int, optional
+        The CPUs that may be used (default: this process's affinity mask).
+
+    Raises
+    ------
+    SpecError
+        On an unknown preset or node name, a malformed CPU list, a CPU that is not usable, or
+        ``spread`` with fewer than 2 usable CPUs.
+    """
+    if affinity is None:
+        return {}
+    usable = tuple(sorted(usable_cpus() if usable is None else usable))
+    if isinstance(affinity, str):
+        if affinity == "spread":
+            if len(usable) < 2:
+                raise SpecError(
+                    f"cpu_affinity spread needs at least 2 usable CPUs, this process has "
+                    f"{_format_cpus(usable)}"
+                )
+            affinity = {"dc_motor_sim": usable[-1:], "*": usable[:-1]}
+        elif "=" in affinity:
+            affinity = _parse_affinity_text(affinity)
+        else:
+            raise SpecError(
+                f"cpu_affinity {affinity!r}: not a preset ({', '.join(CPU_AFFINITY_PRESETS)}) "
+                "nor NODE=CPUS[;NODE=CPUS...]"
+            )
+    if not isinstance(affinity, Mapping):
+        raise SpecError(
+            f"cpu_affinity must be None, a preset name or a mapping node → CPUs, got {affinity!r}"
+        )
+    given: dict[str, tuple[int, ...]] = {}
+    for name, cpus in affinity.items():
+        if name != "*" and name not in names:
+            raise SpecError(
+                f"cpu_affinity: {name!r} is not a node of this run (nodes: {', '.join(names)}; "
+                "'*' for the rest)"
+            )
+        given[name] = cpu_list(cpus)
+        if missing := sorted(set(given[name]) - set(usable)):
+            raise SpecError(
+                f"cpu_affinity: CPU {_format_cpus(missing)} of {name} is not usable here (this "
+                f"process may use CPUs {_format_cpus(usable)}, of {os.cpu_count()} online)"
+            )
+    rest = given.pop("*", None)
+    return {n: given.get(n, rest) for n in names if n in given or rest is not None}
+
+
 @dataclass
 class RelaySpec:
     """One relay: its delay and loss models (parameters as the delay_relay node names them)."""
@@ -208,6 +378,9 @@ class LoopSpec:
     diagnostics_period: float = 0.5
     # SCHED_FIFO priority of every node process (0: normal scheduling), see realtime_prefix().
     realtime_priority: int = 0
+    # Wall runs: the CPUs each node process may run on (taskset -c), see cpu_affinity_map().
+    # None: the scheduler's choice; a preset ("spread"); or node name → CPU list.
+    cpu_affinity: str | Mapping[str, str | Sequence[int]] | None = None
     # MCAP file to record the run to (a fifth process, the recorder), or None.
     record: str | None = None
     # "wall" or "lockstep" (sim time: a sixth process, the time owner lockstep_clock).
@@ -263,6 +436,11 @@ class LoopSpec:
             )
         if not (isinstance(self.seed, int) and 0 <= self.seed < 2**30):
             raise SpecError(f"seed must be an integer in [0, 2^30), got {self.seed!r}")
+        if self.cpu_affinity is not None and self.time_mode == "lockstep":
+            # The lockstep launcher starts its own processes and pins none of them; refused
+            # rather than ignored. Sim-time results do not depend on scheduling anyway.
+            raise SpecError("cpu_affinity applies to wall-clock runs only, not to lockstep")
+        self.cpu_affinity_map()
         if not 1.0 <= self.rate_hz <= 20000.0:
             raise SpecError(f"rate_hz must be in [1, 20000] Hz, got {self.rate_hz}")
         if self.integrator not in INTEGRATORS:
@@ -465,6 +643,24 @@ class LoopSpec:
         DDS receive threads) ahead of everything else. It needs root (or CAP_SYS_NICE).
         """
         return realtime_prefix(self.realtime_priority)
+
+    def cpu_affinity_map(self) -> dict[str, tuple[int, ...]]:
+        """Node name → the CPUs it is pinned to (nodes not in it are not pinned).
+
+        See :func:`resolve_cpu_affinity` for the forms of ``cpu_affinity`` and the presets.
+
+        Raises
+        ------
+        SpecError
+            If ``cpu_affinity`` names an unknown node or preset, or a CPU this process cannot use.
+        """
+        names = LOOP_NODE_NAMES if self.record else LOOP_NODE_NAMES[1:]
+        return resolve_cpu_affinity(self.cpu_affinity, names)
+
+    def affinity_prefix(self, name: str) -> list[str]:
+        """``taskset -c LIST`` for node ``name`` when ``cpu_affinity`` pins it, else []."""
+        cpus = self.cpu_affinity_map().get(name)
+        return affinity_prefix(cpus) if cpus else []
 
     def mean_delay(self) -> float:
         """τ_B + τ_F as configured (mean of the delay models), s."""

@@ -167,6 +167,14 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="SCHED_FIFO priority of every node (default 10 when run as root, else 0 = off)",
     )
+    g.add_argument(
+        "--cpu-affinity",
+        default=None,
+        metavar="spread|NODE=CPUS;...",
+        help="wall mode: pin the nodes to CPUs with taskset -c. spread: the motor alone on the "
+        "highest CPU, the other nodes on the rest; or e.g. 'dc_motor_sim=1;*=0' ('*': the nodes "
+        "not named). Default: unpinned",
+    )
     add_load_options(p)
     g = p.add_argument_group("run")
     g.add_argument(
@@ -240,7 +248,7 @@ def _relay(args: argparse.Namespace, path: str) -> RelaySpec:
     return RelaySpec(**fields)
 
 
-def _default_priority(requested: int | None) -> int:
+def default_priority(requested: int | None) -> int:
     """10 for root with chrt available (timing is markedly better, see LoopSpec), else 0."""
     if requested is not None:
         return requested
@@ -270,9 +278,10 @@ def spec_from_args(args: argparse.Namespace) -> LoopSpec:
         feedforward=_relay(args, "feedforward"),
         params_file=args.params_file,
         # Lockstep timing does not depend on scheduling: no SCHED_FIFO unless asked for.
-        realtime_priority=_default_priority(args.realtime_priority)
+        realtime_priority=default_priority(args.realtime_priority)
         if args.time_mode == "wall" or args.realtime_priority is not None
         else 0,
+        cpu_affinity=args.cpu_affinity,
         record=_record_path(args),
         time_mode=args.time_mode,
         duration=args.duration,
@@ -303,6 +312,8 @@ def _out_dir(args: argparse.Namespace) -> Path:
 def run(args: argparse.Namespace) -> int:
     """Validate, start, watch, summarise; returns the exit code."""
     if args.system == "structure":
+        if args.cpu_affinity is not None:
+            raise SpecError("--cpu-affinity: the motor loop's option, not the structure's")
         refuse_motor_load_options(args)
         # SpecError (a ValueError) → exit 2 before anything starts.
         spec = structure_spec_from_args(args, _relay, args.motor_defaults)
@@ -406,6 +417,7 @@ def _run(
     summary["domain"] = loop.domain
     summary["out"] = str(out)
     summary["realtime_priority"] = spec.realtime_priority
+    summary["cpu_affinity"] = {name: list(cpus) for name, cpus in spec.cpu_affinity_map().items()}
     summary["recording"] = spec.record
     _finish(summary, spec, args, out, switch.applied(), start_ns)
     if args.json:

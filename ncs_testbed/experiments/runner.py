@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from ncs_nodekit.status_names import MOTOR, field_name
+from ncs_testbed.experiments.as_run import AsRun, loop_as_run
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
 from ncs_testbed.recording.arrays import load
@@ -95,6 +96,10 @@ class RunSettings:
     # Lockstep: the ROS_DOMAIN_ID of every run (None: any free one). Taken by another run at
     # the time, the run falls back to any free domain.
     domain: int | None = None
+    # Wall mode: SCHED_FIFO priority of every node (0: normal scheduling). Measured on the
+    # 2-core host it cuts the run-to-run scatter of σ 8–21× and the extra latency from 5.2 to
+    # 1.4 ms (docs/results/wall_noise.md).
+    realtime_priority: int = 0
 
     def relay(self, delay_ns: int, seed: int) -> RelaySpec:
         """The RelaySpec of one relay whose share of the delay is ``delay_ns`` (ns)."""
@@ -149,6 +154,7 @@ class RunSettings:
             feedback=self.relay(tau_b, 2 * self.seed),
             feedforward=self.relay(tau_f, 2 * self.seed + 1),
             record=str(record),
+            realtime_priority=self.realtime_priority if self.time_mode == "wall" else 0,
         )
 
     def longer(self, factor: float) -> RunSettings:
@@ -164,15 +170,17 @@ class RunOutcome:
     mcap: str
     fit: ModeFit
     quality: StepQuality | None
-    latency_extra_s: float | None  # wall mode: median command age − configured delay, s
+    latency_extra_s: float | None  # wall mode: mean extra delay of the two paths, s
     wall_time_s: float
     real_time_factor: float | None
     t: np.ndarray  # s from the step, uniform
     speed: np.ndarray  # rad/s
+    as_run: AsRun | None = None  # wall mode: the sampling and latency the loop really had
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready, without the trace."""
         return {
+            "as_run": None if self.as_run is None else self.as_run.to_dict(),
             "delay": self.delay,
             "sigma": self.fit.sigma,
             "omega": self.fit.omega,
@@ -331,6 +339,18 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
     tau_b, tau_f = split_delay_ns(delay_s)
     configured = (tau_b + tau_f) * 1e-9
     latency = None
-    if wall_mode and age is not None and math.isfinite(age):
-        latency = age - configured
-    return RunOutcome(configured, str(mcap), fit, quality, latency, wall, rtf, t, y)
+    as_run = None
+    if wall_mode:
+        # Over the run's window only: the motor's last diagnostics may come from the shutdown.
+        as_run = loop_as_run(
+            mcap,
+            nominal_rate_hz=settings.rate_hz,
+            configured_delays=(tau_b * 1e-9, tau_f * 1e-9),
+            start_ns=start_ns,
+            duration_s=settings.duration,
+        )
+        if as_run.total is not None:
+            latency = as_run.latency_extra_mean_s
+        elif age is not None and math.isfinite(age):
+            latency = age - configured
+    return RunOutcome(configured, str(mcap), fit, quality, latency, wall, rtf, t, y, as_run)

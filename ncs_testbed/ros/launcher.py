@@ -95,7 +95,8 @@ def running_loop(
     domain : int, optional
         ROS_DOMAIN_ID to claim (default: any free one).
     prefixes : dict, optional
-        Command prefix per node name (for example ``ip netns exec NS``).
+        Command prefix per node name (for example ``ip netns exec NS``); then come the spec's
+        ``taskset -c`` (its ``cpu_affinity``) and ``chrt -f`` (its ``realtime_priority``).
     localhost_only : bool
         Localhost discovery (the default); False for runs across network namespaces.
     record : bool
@@ -113,7 +114,10 @@ def running_loop(
         with ProcessGroup(out_dir / "logs") as group:
             rt = spec.realtime_prefix()
             for name, exe, args in spec.nodes(metadata_file):
-                group.start(name, exe, args, env, prefix=[*(prefixes or {}).get(name, []), *rt])
+                # taskset first, so that chrt (and the node) start on the pinned CPUs already.
+                pin = spec.affinity_prefix(name) if isinstance(spec, LoopSpec) else []
+                prefix = [*(prefixes or {}).get(name, []), *pin, *rt]
+                group.start(name, exe, args, env, prefix=prefix)
             # The monitor joins the same domain; set the variables for this process's rclpy.
             with dds_environ(env):
                 monitor = LoopMonitor(*spec.monitor_topics, record=record, namespace=spec.ns)
