@@ -11,6 +11,7 @@ from pathlib import Path
 
 from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.onset_structure import add_onset_options, run_structure_onset
+from ncs_testbed.cli.run import default_priority
 from ncs_testbed.cli.structure_options import add_structure_options
 from ncs_testbed.cli.values import bounded, positive, positive_count
 from ncs_testbed.experiments.capacity import default_workers
@@ -59,7 +60,20 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="relative tolerance (1e-5 in lockstep; 2e-3 in wall mode, about the spread that "
         "timer jitter gives σ)",
     )
-    p.add_argument("--max-runs", type=positive_count, default=10, help="budget of search runs (10)")
+    p.add_argument(
+        "--max-runs",
+        type=positive_count,
+        default=None,
+        help="budget of search runs (10 in lockstep; 40 in wall mode, the first included)",
+    )
+    p.add_argument(
+        "--target-halfwidth",
+        type=bounded(0.0, 0.5, low_open=True),
+        default=0.01,
+        metavar="FRACTION",
+        help="wall mode: stop once the 95 %% interval on τ_obs is at most this fraction of "
+        "τ*_h wide on each side (0.01)",
+    )
     p.add_argument(
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
     )
@@ -99,6 +113,8 @@ def settings_from_args(args: argparse.Namespace) -> RunSettings:
         motor=args.motor,
         rate_hz=1.0 / args.sample_period,
         time_mode=args.time_mode,
+        # Wall mode under SCHED_FIFO where permitted, as ``ncs-testbed run`` does.
+        realtime_priority=default_priority(None) if args.time_mode == "wall" else 0,
     )
     pred = predictions(settings)
     settings = with_duration(settings, pred["omega_sampled"] or pred["omega_c"])
@@ -117,6 +133,8 @@ def run(args: argparse.Namespace) -> int:
     from ncs_testbed.experiments.report import write_onset_report  # matplotlib only here
 
     out = Path(args.out or f"results/onset-{datetime.now():%Y%m%d-%H%M%S}")
+    if settings.time_mode == "wall":
+        return _run_wall(args, settings, out)
     workers = args.workers or default_workers()
     try:
         result = find_onset(
@@ -124,7 +142,7 @@ def run(args: argparse.Namespace) -> int:
             out,
             workers=workers,
             rtol=args.rtol,
-            max_runs=args.max_runs,
+            max_runs=args.max_runs or 10,
             extras=not args.no_figures,
             reuse=not args.fresh_processes,
         )
@@ -139,6 +157,63 @@ def run(args: argparse.Namespace) -> int:
     else:
         print(_as_text(d, out))
     return 0
+
+
+def _run_wall(args: argparse.Namespace, settings: RunSettings, out: Path) -> int:
+    """Wall mode: the onset as a measurement, with its interval and the as-run prediction."""
+    from ncs_testbed.experiments.wall_onset import find_wall_onset
+    from ncs_testbed.experiments.wall_report import write_wall_report  # matplotlib only here
+
+    try:
+        result = find_wall_onset(
+            settings, out, budget_runs=args.max_runs or 40, target=args.target_halfwidth
+        )
+    except (OnsetError, RuntimeError, ValueError) as exc:
+        print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
+        return 1
+    files = write_wall_report(result, out, figures=not args.no_figures)
+    d = result.as_dict()
+    d["files"] = {k: str(v) for k, v in files.items()}
+    if args.json:
+        emit_json(d)
+    else:
+        print(wall_text(d, out))
+    return 0
+
+
+def wall_text(d: dict, out: Path) -> str:
+    """The wall-mode summary: τ_obs ± its interval, ω_obs, the loop as it ran, the margins."""
+
+    def ms(v: float) -> str:
+        return f"{v * 1e3:.3f} ms"
+
+    lo, hi = d["tau_observed_ci"]
+    wlo, whi = d["omega_observed_ci"]
+    c = d["crossing"]
+    level = f"{d['confidence'] * 100:g} %"
+    bounded_ = lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi)
+    interval = f"{ms(lo)} – {ms(hi)}" if bounded_ else "not bounded"
+    half = d["tau_observed_halfwidth"]
+    inside = "inside" if d["prediction_inside"] else "OUTSIDE"
+    left = ", ".join(f"{k} {v * 1e3:+.4f} ms" for k, v in d["left_out"].items())
+    return "\n".join(
+        [
+            f"Onset of the loop Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']}), wall, "
+            f"h = {d['sample_period'] * 1e3:g} ms, {d['integrator']}:",
+            f"  τ_obs = {ms(d['tau_observed'])} ± {ms(half) if bounded_ else '∞'} ({level}: "
+            f"{interval}; ± {d['relative_halfwidth'] * 100:.2f} % of τ*_h)",
+            f"  ω_obs = {d['omega_observed']:.4f} rad/s ({level}: {wlo:.4f} – {whi:.4f})",
+            f"  loop as it ran: mean sample interval {ms(d['h_effective_s'])}, extra latency "
+            f"{ms(d['latency_extra_s'])} (mean over the runs)",
+            f"  prediction for the loop as it ran: τ*_h(h̄) − latency = "
+            f"{ms(d['predicted_as_run'])} (spread over the runs {ms(d['predicted_as_run_spread'])})"
+            f": {inside} the interval",
+            f"  left out (estimated): {left}",
+            f"  τ*_h = {ms(d['tau_star_sampled'])}   τ* = {ms(d['tau_star'])}",
+            f"  {len(d['runs'])} runs ({d['runs_used']} in the regression, stopped by "
+            f"{c['stopped_by']}) in {d['wall_time_s']:.1f} s; report: {out / 'report.md'}",
+        ]
+    )
 
 
 def _as_text(d: dict, out: Path) -> str:

@@ -62,22 +62,24 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
 
 
 @pytest.mark.slow
-def test_wall_onset_plus_latency_is_near_tau_star_h(tmp_path):
-    """Real time: τ_obs + the measured latency is within 3 % of τ*_h.
+def test_wall_onset_interval_holds_the_prediction_as_run(tmp_path):
+    """Real time, the full search: τ_obs ± its 95 % interval, and the loop as it ran.
 
-    The middleware's latency adds to every configured delay, so the configured
-    onset is below τ*_h by about that latency (1.8–2 ms here). Timer jitter spreads σ by about
-    ±0.05 1/s between runs (about ±0.4 ms of delay), so the bound is 3 % (1.4 ms), not 0.05 %.
-    Slow (about 70 s of real time): run with ``-m slow``.
+    The prediction for the loop as it ran (τ*_h at the mean sample interval, less the mean
+    extra latency) must lie in the interval, and the interval must be bounded. A correct 95 %
+    interval misses a true value 1 time in 20, so this test alone can fail by chance at that
+    rate; the repeated measurement is in benchmarks/bench_wall_onset.py. Slow (a few minutes of
+    real time): run with ``-m slow``.
     """
     done = subprocess.run(
-        [EXE, "onset", "--time-mode", "wall", "--no-figures", "--json", "--out", str(tmp_path)],
-        capture_output=True, text=True, timeout=900, check=False,
+        [EXE, "onset", "--time-mode", "wall", "--json", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=1200, check=False,
     )  # fmt: skip
     assert done.returncode == 0, done.stderr
     d = json.loads(done.stdout)
     assert d["time_mode"] == "wall"
     assert d["latency_extra_s"] > 0  # the middleware adds, never subtracts
-    assert (
-        abs(d["tau_observed_plus_latency"] - d["tau_star_sampled"]) <= 0.03 * d["tau_star_sampled"]
-    )
+    lo, hi = d["tau_observed_ci"]
+    assert lo is not None
+    assert hi is not None
+    assert lo <= d["predicted_as_run"] <= hi

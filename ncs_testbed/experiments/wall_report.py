@@ -1,0 +1,248 @@
+"""The report of a wall-mode onset: σ against τ with the regression, and the loop as it ran.
+
+``report.md`` in the onset's folder, with three figures:
+
+- ``sigma_vs_tau.png``: every run's σ with its standard error, the regression line and its
+  confidence band, the interval on τ_obs, the prediction for the loop as it ran, τ*_h and τ*;
+- ``latency.png``: histograms of the extra delay on each path (sensor → controller and
+  controller → actuator) of the run nearest τ_obs;
+- ``sample_interval.png``: the histogram of that run's motor sample intervals.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from ncs_testbed.experiments.noisy_search import confidence_band
+from ncs_testbed.experiments.runner import split_delay_ns
+from ncs_testbed.experiments.wall_onset import WallOnsetResult
+from ncs_testbed.jsonable import finite_or_none
+from ncs_testbed.recording.arrays import load
+
+__all__ = ["hop_samples", "write_wall_report"]
+
+_DPI = 110
+
+
+def hop_samples(
+    mcap: str | Path, delay: float, start_ns: int | None = None, duration_s: float | None = None
+) -> dict[str, np.ndarray]:
+    """Per-sample extra delays of one wall run and its sample intervals, s.
+
+    Each speed sample carries the motor's stamp to the controller (``controller/measurement``,
+    after the feedback relay) and, copied into the command, back to the motor
+    (``motor/command``, after the feedforward relay); the recorder logs each on arrival. The
+    extra delay of a path is its arrival time minus the stamp minus its configured delay (as
+    :mod:`ncs_testbed.experiments.as_run` measures it).
+
+    Parameters
+    ----------
+    mcap : str or pathlib.Path
+        The run's recording.
+    delay : float
+        The total configured delay τ_B + τ_F, s (split as the runner splits it).
+    start_ns, duration_s : int and float, optional
+        The window: from the set-point step, for the run's length.
+
+    Returns
+    -------
+    dict
+        ``sensor_to_controller``, ``controller_to_actuator``, ``sample_interval`` arrays (s).
+    """
+    tau_b, tau_f = (v * 1e-9 for v in split_delay_ns(delay))
+    rec = load(mcap, ["/motor/state", "/controller/measurement", "/motor/command"])
+    state = rec.topics["/motor/state"]
+    meas = rec.topics.get("/controller/measurement")
+    cmd = rec.topics["/motor/command"]
+    lo = start_ns if start_ns is not None else int(state.stamp_ns.min())
+    hi = lo + round(duration_s * 1e9) if duration_s is not None else int(state.stamp_ns.max())
+    stamps = np.unique(state.stamp_ns[(state.stamp_ns >= lo) & (state.stamp_ns <= hi)])
+    out = {"sample_interval": np.diff(stamps) * 1e-9}
+    total = _by_stamp(cmd.stamp_ns, cmd.log_time_ns, lo, hi)
+    if meas is not None and meas.stamp_ns is not None:
+        sensor = _by_stamp(meas.stamp_ns, meas.log_time_ns, lo, hi)
+        common = np.intersect1d(list(sensor), list(total))
+        s = np.array([sensor[k] - k for k in common]) * 1e-9 - tau_b
+        a = np.array([total[k] - k for k in common]) * 1e-9 - tau_b - tau_f
+        out["sensor_to_controller"] = s
+        out["controller_to_actuator"] = a - s
+    return out
+
+
+def _by_stamp(stamps: np.ndarray, logs: np.ndarray, lo: int, hi: int) -> dict[int, int]:
+    """The first arrival (log time, ns) of each stamp within [lo, hi]."""
+    order = np.argsort(logs, kind="stable")
+    first: dict[int, int] = {}
+    for k in order:
+        st = int(stamps[k])
+        if lo <= st <= hi and st not in first:
+            first[st] = int(logs[k])
+    return first
+
+
+def write_wall_report(
+    result: WallOnsetResult, out: Path, *, figures: bool = True
+) -> dict[str, Path]:
+    """Write ``report.md`` (and, with ``figures``, the three PNGs) into ``out``.
+
+    Returns
+    -------
+    dict
+        Name → path of every file written.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, Path] = {}
+    d = result.as_dict()
+    (out / "onset.json").write_text(json.dumps(finite_or_none(d), indent=2) + "\n")
+    files["json"] = out / "onset.json"
+    if figures:
+        files["sigma_vs_tau"] = _sigma_figure(result, out / "sigma_vs_tau.png")
+        nearest = min(result.runs, key=lambda r: abs(r.delay - result.crossing.root))
+        hops = hop_samples(nearest.mcap, nearest.delay, _start(nearest), result.settings.duration)
+        files["latency"] = _latency_figure(hops, out / "latency.png")
+        files["sample_interval"] = _interval_figure(hops, out / "sample_interval.png")
+    files["report"] = out / "report.md"
+    files["report"].write_text(_markdown(d, files), encoding="utf-8")
+    return files
+
+
+def _start(run: object) -> int | None:
+    """The set-point step of a run, ns (its as-run window), if measured."""
+    as_run = getattr(run, "as_run", None)
+    return None if as_run is None else int(as_run.window_start_ns)
+
+
+def _sigma_figure(result: WallOnsetResult, path: Path) -> Path:
+    c = result.crossing
+    ms = 1e3
+    fig = Figure(figsize=(7.5, 4.6), dpi=_DPI, layout="constrained")
+    ax = fig.subplots()
+    used = set(c.runs_used)
+    ev = np.array([e[:3] for e in c.evaluations], dtype=float)
+    if ev.size:
+        inside = np.array([i in used for i in range(len(ev))])
+        ax.errorbar(ev[inside, 0] * ms, ev[inside, 1], yerr=1.96 * ev[inside, 2], fmt="o",
+                    ms=4, color="C0", label="runs in the regression (±1.96 se)")  # fmt: skip
+        if (~inside).any():
+            ax.errorbar(ev[~inside, 0] * ms, ev[~inside, 1], yerr=1.96 * ev[~inside, 2],
+                        fmt="o", ms=4, color="0.6", label="runs outside the window")  # fmt: skip
+        span = np.linspace(ev[:, 0].min(), ev[:, 0].max(), 200)
+        lo, hi = confidence_band(c, span)
+        fit = c.intercept + c.slope * (span - c.line_center)
+        ax.plot(span * ms, fit, color="C1", label="weighted regression")
+        ax.fill_between(span * ms, lo, hi, color="C1", alpha=0.2, label=f"{c.confidence:.0%} band")
+        # Scaled to the σ values: one poorly fitted run's error bar must not flatten the rest.
+        finite = ev[np.isfinite(ev[:, 1]) & np.isfinite(ev[:, 2])]
+        if finite.size:
+            pad = max(0.1, 2.0 * float(np.median(finite[:, 2])))
+            ax.set_ylim(finite[:, 1].min() - pad, finite[:, 1].max() + pad)
+    if c.bounded:
+        ax.axvspan(c.ci_low * ms, c.ci_high * ms, color="C2", alpha=0.15,
+                   label=f"τ_obs {c.confidence:.0%} interval")  # fmt: skip
+    ax.axvline(c.root * ms, color="C2", label=f"τ_obs = {c.root * ms:.3f} ms")
+    pred = result.predicted_as_run
+    ax.axvline(pred * ms, color="C3", ls="--", label=f"prediction as run = {pred * ms:.3f} ms")
+    p = result.prediction
+    ax.axvline(p["tau_star_sampled"] * ms, color="k", ls=":", label="τ*_h (nominal h)")
+    ax.axvline(p["tau_star"] * ms, color="0.5", ls=":", label="τ*")
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("configured total delay τ (ms)")
+    ax.set_ylabel("growth rate σ (1/s)")
+    ax.set_title("Wall-mode onset: σ of every run against the delay")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left")
+    fig.savefig(path)
+    return path
+
+
+def _latency_figure(hops: dict[str, np.ndarray], path: Path) -> Path:
+    fig = Figure(figsize=(7.5, 3.6), dpi=_DPI, layout="constrained")
+    axes = fig.subplots(1, 2, sharey=True)
+    for ax, name in zip(axes, ("sensor_to_controller", "controller_to_actuator"), strict=True):
+        values = hops.get(name)
+        if values is None or not values.size:
+            ax.text(0.5, 0.5, "not measured", ha="center", transform=ax.transAxes)
+            continue
+        ax.hist(values * 1e3, bins=60, color="C0")
+        ax.axvline(float(np.mean(values)) * 1e3, color="C3", label="mean")
+        ax.axvline(float(np.median(values)) * 1e3, color="C2", ls="--", label="median")
+        ax.set_xlabel(f"{name.replace('_', ' ')}: extra delay (ms)")
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("samples")
+    fig.suptitle("Extra delay per path, run nearest τ_obs", fontsize=10)
+    fig.savefig(path)
+    return path
+
+
+def _interval_figure(hops: dict[str, np.ndarray], path: Path) -> Path:
+    fig = Figure(figsize=(6.0, 3.6), dpi=_DPI, layout="constrained")
+    ax = fig.subplots()
+    values = hops["sample_interval"] * 1e3
+    ax.hist(values, bins=80, color="C0")
+    ax.set_yscale("log")
+    ax.set_xlabel("motor sample interval (ms)")
+    ax.set_ylabel("intervals")
+    ax.set_title(
+        f"Sample interval: mean {values.mean():.4f} ms, std {values.std():.4f} ms",
+        fontsize=10,
+    )
+    ax.grid(True, alpha=0.3)
+    fig.savefig(path)
+    return path
+
+
+def _markdown(d: dict, files: dict[str, Path]) -> str:
+    def ms(v: float | None) -> str:
+        return "n/a" if v is None or not math.isfinite(v) else f"{v * 1e3:.3f} ms"
+
+    lo, hi = d["tau_observed_ci"]
+    lines = [
+        f"# Wall-mode onset: Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']})",
+        "",
+        f"- τ_obs = {ms(d['tau_observed'])}, {d['confidence'] * 100:g} % interval "
+        f"{ms(lo)} – {ms(hi)} (half-width {d['relative_halfwidth'] * 100:.2f} % of τ*_h); "
+        f"{d['runs_used']} of {len(d['runs'])} runs in the regression, stopped by "
+        f"{d['stopped_by']}, {d['wall_time_s']:.0f} s.",
+        f"- ω_obs = {d['omega_observed']:.4f} rad/s, interval "
+        f"{d['omega_observed_ci'][0]:.4f} – {d['omega_observed_ci'][1]:.4f} rad/s.",
+        f"- The loop as it ran (mean over the runs): sample interval {ms(d['h_effective_s'])}, "
+        f"extra latency {ms(d['latency_extra_s'])}; τ*_h at that interval "
+        f"{ms(d['tau_star_sampled_effective'])}.",
+        f"- Prediction for the loop as it ran, τ*_h(h̄) − latency: {ms(d['predicted_as_run'])} "
+        f"(spread over the runs {ms(d['predicted_as_run_spread'])}): "
+        f"{'inside' if d['prediction_inside'] else 'outside'} the interval.",
+        f"- τ*_h (nominal sampling) = {ms(d['tau_star_sampled'])}; τ* = {ms(d['tau_star'])}.",
+        "",
+        "Included in the prediction: the mean sample interval (in τ*_h) and the mean extra "
+        "latency of each path. Left out, with their estimated shift of the onset:",
+        "",
+    ]
+    lines += [f"- {name}: {v * 1e3:+.4f} ms" for name, v in d["left_out"].items()]
+    for key, title in (
+        ("sigma_vs_tau", "σ against τ"),
+        ("latency", "Extra delay per path"),
+        ("sample_interval", "Sample interval"),
+    ):
+        if key in files:
+            lines += ["", f"## {title}", "", f"![{title}]({files[key].name})"]
+    lines += ["", "## Runs", "", "| # | τ (ms) | σ (1/s) | σ se | ω (rad/s) | latency (ms) |",
+              "|---|---|---|---|---|---|"]  # fmt: skip
+    for i, r in enumerate(d["runs"], 1):
+        fit = r["fit"]
+        lat = r.get("latency_extra_s")
+        lines.append(
+            f"| {i} | {r['delay'] * 1e3:.3f} | {_num(r['sigma'])} | {_num(fit.get('sigma_se'))} "
+            f"| {_num(r['omega'])} | {'' if lat is None else f'{lat * 1e3:.3f}'} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _num(v: float | None) -> str:
+    return "" if v is None or not math.isfinite(v) else f"{v:.4g}"
