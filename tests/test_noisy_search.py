@@ -119,7 +119,7 @@ def test_pilot_scatter_is_a_floor(understated):
     assert all(math.isfinite(r.s_extra_pilot) for r in understated)
     assert all(r.s_extra >= r.s_extra_pilot for r in understated)
     # ... and it binds in some searches, else it would be no guard at all.
-    assert any(r.s_extra == r.s_extra_pilot for r in understated)
+    assert any(r.s_extra == r.s_extra_pilot > 0 for r in understated)
 
 
 def test_runs_needed_agree_with_the_variance_formula(honest):
