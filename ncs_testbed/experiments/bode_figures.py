@@ -16,10 +16,9 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from ncs_testbed.experiments.figures import DPI
+from ncs_testbed.experiments.figures import DPI, png_path, save_png
 from ncs_testbed.margins.criteria.bode import BodeMargins, loop_response
 from ncs_testbed.margins.rational import DelayedLoop
 
@@ -58,9 +57,7 @@ def bode_figure(loop: DelayedLoop, margins: BodeMargins, path: str | os.PathLike
         (:class:`~ncs_testbed.margins.quasipoly.MarginError`, a ValueError, if the loop is not
         strictly proper).
     """
-    out = Path(path)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"figures are written as PNG: {out} must end in .png")
+    out = png_path(path)
     if not isinstance(margins, BodeMargins):
         raise ValueError(f"margins must be a BodeMargins, got {type(margins).__name__}")
 
@@ -93,10 +90,7 @@ def bode_figure(loop: DelayedLoop, margins: BodeMargins, path: str | os.PathLike
         f"delay margin = {margins.delay_margin * _MS:.3f} ms",
         fontsize=10,
     )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, format="png", dpi=DPI)
-    return out
+    return save_png(fig, out)
 
 
 def _frequencies(loop: DelayedLoop, margins: BodeMargins) -> np.ndarray:

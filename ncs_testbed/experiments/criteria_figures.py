@@ -12,9 +12,9 @@ import os
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from ncs_testbed.experiments.figures import DPI, png_path, save_png
 from ncs_testbed.margins.criteria.hurwitz import HurwitzResult
 from ncs_testbed.margins.criteria.mikhailov import MikhailovResult
 from ncs_testbed.margins.criteria.nyquist import NyquistResult, nyquist_curve
@@ -22,7 +22,6 @@ from ncs_testbed.margins.rational import DelayedLoop
 
 __all__ = ["DPI", "hurwitz_figure", "mikhailov_figure", "nyquist_figure"]
 
-DPI = 100
 # Points along the hodograph in each Mikhailov panel.
 _HODOGRAPH_POINTS = 4000
 
@@ -47,7 +46,7 @@ def hurwitz_figure(result: HurwitzResult, path: str | os.PathLike[str]) -> Path:
     ValueError
         If ``result`` is not an applicable HurwitzResult or the path does not end in ``.png``.
     """
-    out = _output(path)
+    out = png_path(path)
     if not isinstance(result, HurwitzResult):
         raise ValueError(f"expected a HurwitzResult, got {type(result).__name__}")
     if not result.applicable:
@@ -72,7 +71,7 @@ def hurwitz_figure(result: HurwitzResult, path: str | os.PathLike[str]) -> Path:
     poly = " ".join(f"{c:+.4g}" for c in result.coefficients)
     ax.set_title(f"Hurwitz, coefficients a0…an: {poly}\n{_short(result.verdict)}", fontsize=9)
     ax.grid(True, axis="y", alpha=0.3)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def mikhailov_figure(
@@ -101,7 +100,7 @@ def mikhailov_figure(
         If ``result`` is not an applicable MikhailovResult, ``omega_max`` is not a positive
         finite number, or the path does not end in ``.png``.
     """
-    out = _output(path)
+    out = png_path(path)
     if not isinstance(result, MikhailovResult):
         raise ValueError(f"expected a MikhailovResult, got {type(result).__name__}")
     if not result.applicable:
@@ -156,7 +155,7 @@ def mikhailov_figure(
     fig.suptitle(
         f"Mikhailov, n = {result.order}, quadrants {quads}: {_short(result.verdict)}", fontsize=10
     )
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def nyquist_figure(
@@ -188,7 +187,7 @@ def nyquist_figure(
         If ``loop`` or ``result`` has the wrong type, the result is of another loop (other
         L(s) or delay), or the path does not end in ``.png``.
     """
-    out = _output(path)
+    out = png_path(path)
     if not isinstance(loop, DelayedLoop):
         raise ValueError(f"expected a DelayedLoop, got {type(loop).__name__}")
     if not isinstance(result, NyquistResult):
@@ -223,7 +222,7 @@ def nyquist_figure(
         f"({'stable' if result.stable else 'unstable'})",
         fontsize=9,
     )
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def _same_loop(a: DelayedLoop, b: DelayedLoop) -> bool:
@@ -252,19 +251,3 @@ def _complex_text(z: complex) -> str:
 def _short(text: str, limit: int = 90) -> str:
     """A verdict cut to fit a title line."""
     return text if len(text) <= limit else text[: limit - 1] + "…"
-
-
-def _output(path: str | os.PathLike[str]) -> Path:
-    """The output path, checked to end in ``.png`` (before any drawing is done)."""
-    out = Path(path)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"figures are written as PNG: {out} must end in .png")
-    return out
-
-
-def _save(fig: Figure, out: Path) -> Path:
-    """Write ``fig`` as PNG on the Agg canvas, creating the parent folder; return the path."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, format="png", dpi=DPI)
-    return out

@@ -24,7 +24,15 @@ from matplotlib.lines import Line2D
 
 from ncs_testbed.experiments.response import StepQuality
 
-__all__ = ["DPI", "plot_margin_table", "plot_quality", "plot_sigma", "plot_three_delays"]
+__all__ = [
+    "DPI",
+    "plot_margin_table",
+    "plot_quality",
+    "plot_sigma",
+    "plot_three_delays",
+    "png_path",
+    "save_png",
+]
 
 DPI = 100
 _MS = 1e3  # s -> ms
@@ -74,7 +82,7 @@ def plot_margin_table(
     The delay axis is logarithmic when there is positive data (τ* spans about 16–210 ms over
     the Table's grid); non-finite and non-positive values leave gaps.
     """
-    out = _output(path)
+    out = png_path(path)
     kp = _vector("kp_values", kp_values)
     ki = _vector("ki_values", ki_values)
     shape = (kp.size, ki.size)
@@ -114,7 +122,7 @@ def plot_margin_table(
     ax.grid(True, which="both", alpha=0.3)
     if title:
         ax.set_title(title)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_three_delays(path: str | os.PathLike[str], runs: Sequence[dict]) -> Path:
@@ -139,7 +147,7 @@ def plot_three_delays(path: str | os.PathLike[str], runs: Sequence[dict]) -> Pat
         If ``runs`` is empty, a run lacks a key, or a run's ``t`` and ``speed`` are empty, not
         one-dimensional or of different lengths.
     """
-    out = _output(path)
+    out = png_path(path)
     if len(runs) == 0:
         raise ValueError("runs is empty")
     checked = []
@@ -164,7 +172,7 @@ def plot_three_delays(path: str | os.PathLike[str], runs: Sequence[dict]) -> Pat
         ax.set_ylabel("speed (rad/s)")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_sigma(
@@ -204,7 +212,7 @@ def plot_sigma(
         If ``delays`` and ``sigmas`` are empty or differ in length, or ``tau_star`` is not
         finite.
     """
-    out = _output(path)
+    out = png_path(path)
     d = _vector("delays", delays)
     s = np.asarray(sigmas, dtype=float)
     if s.shape != d.shape:
@@ -221,7 +229,7 @@ def plot_sigma(
     ax.set_ylabel("σ (1/s)")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_quality(
@@ -262,7 +270,7 @@ def plot_quality(
     Filled markers are settled runs, open markers runs that did not settle in their record.
     Non-finite values (an infinite settling time, a NaN error) are not drawn.
     """
-    out = _output(path)
+    out = png_path(path)
     d = _vector("delays", delays)
     if len(qualities) != d.size:
         raise ValueError(f"delays and qualities differ in length ({d.size} != {len(qualities)})")
@@ -297,7 +305,7 @@ def plot_quality(
     for ax in axes[1]:
         ax.set_xlabel("delay τ (ms)")
     axes[0, 0].legend(fontsize=8)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def _vector(name: str, values: Sequence[float]) -> np.ndarray:
@@ -346,7 +354,7 @@ def _delay_lines(
             ax.axvline(ms, ls=style, color=colour, lw=1.2, label=f"{name} = {ms:.3f} ms")
 
 
-def _output(path: str | os.PathLike[str]) -> Path:
+def png_path(path: str | os.PathLike[str]) -> Path:
     """The output path, checked to end in ``.png`` (before any drawing is done)."""
     out = Path(path)
     if out.suffix.lower() != ".png":
@@ -354,7 +362,7 @@ def _output(path: str | os.PathLike[str]) -> Path:
     return out
 
 
-def _save(fig: Figure, out: Path) -> Path:
+def save_png(fig: Figure, out: Path) -> Path:
     """Write ``fig`` as PNG on the Agg canvas, creating the parent folder; return the path."""
     out.parent.mkdir(parents=True, exist_ok=True)
     FigureCanvasAgg(fig)

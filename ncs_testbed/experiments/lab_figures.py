@@ -15,30 +15,13 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib import colormaps
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from dc_motor_sim.static import StaticFamily
-from ncs_testbed.experiments.figures import DPI
+from ncs_testbed.experiments.figures import DPI, png_path, save_png
 from ncs_testbed.experiments.lab_specs import SETTLING_BANDS, CurrentPeak, StepSpecs
 
 __all__ = ["plot_start", "plot_static_family"]
-
-
-def _output(path: str | os.PathLike[str]) -> Path:
-    """The output path, checked to end in ``.png``."""
-    out = Path(path)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"figures are written as PNG: {out} must end in .png")
-    return out
-
-
-def _save(fig: Figure, out: Path) -> Path:
-    """Write ``fig`` as PNG on the Agg canvas, creating the parent folder; return the path."""
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, format="png", dpi=DPI)
-    return out
 
 
 def _series(name: str, values: np.ndarray, size: int | None = None) -> np.ndarray:
@@ -79,7 +62,7 @@ def plot_static_family(
     ValueError
         If the path does not end in ``.png`` or the family's arrays do not fit together.
     """
-    out = _output(path)
+    out = png_path(path)
     volts = _series("family.voltages", family.voltages)
     currents = _series("family.load_currents", family.load_currents)
     speeds = np.asarray(family.speeds, dtype=float)
@@ -117,7 +100,7 @@ def plot_static_family(
     ax.legend(fontsize=8, loc="upper left")
     if title:
         ax.set_title(title, fontsize=10)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_start(
@@ -164,7 +147,7 @@ def plot_start(
         If the path does not end in ``.png`` or the arrays are empty, not finite or of
         different lengths.
     """
-    out = _output(path)
+    out = png_path(path)
     times = _series("t", t)
     w = _series("speed", speed, times.size)
     i = _series("current", current, times.size)
@@ -220,4 +203,4 @@ def plot_start(
     ax_i.set_ylabel("current i_a (A)")
     ax_i.legend(fontsize=7, loc="upper right")
     ax_i.grid(True, alpha=0.3)
-    return _save(fig, out)
+    return save_png(fig, out)

@@ -15,14 +15,13 @@ from pathlib import Path
 
 import numpy as np
 from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from dc_motor_sim.load import LoadSchedule
+from ncs_testbed.experiments.figures import png_path, save_png
 
 __all__ = ["plot_current", "plot_load", "plot_speed"]
 
-DPI = 100
 _SIZE = (7.0, 3.2)  # inches: a wide strip, so that the three figures stack in the report
 
 
@@ -60,7 +59,7 @@ def plot_speed(
     pathlib.Path
         The file written.
     """
-    out = _output(path)
+    out = png_path(path)
     t_arr, y = _pair(t, speed, "speed")
     fig, ax = _axes(title)
     width = band * abs(setpoint)
@@ -105,7 +104,7 @@ def plot_current(
     pathlib.Path
         The file written.
     """
-    out = _output(path)
+    out = png_path(path)
     t_arr, i = _pair(t, current, "current")
     fig, ax = _axes(title)
     ax.plot(t_arr, i, color="C1", lw=1.0, label="i_a (motor/state effort)")
@@ -143,7 +142,7 @@ def plot_load(
     pathlib.Path
         The file written.
     """
-    out = _output(path)
+    out = png_path(path)
     if not (np.isfinite(t_end) and t_end > 0):
         raise ValueError(f"t_end must be a positive number of s, got {t_end}")
     times = [0.0, *(s for s in schedule.times if 0.0 < s < t_end), t_end]
@@ -187,16 +186,7 @@ def _events(ax: Axes, events: Sequence[float]) -> None:
         ax.axvline(s, color="0.4", ls=":", lw=1.0, label="load switched" if k == 0 else None)
 
 
-def _output(path: str | os.PathLike[str]) -> Path:
-    out = Path(path)
-    if out.suffix.lower() != ".png":
-        raise ValueError(f"figures are written as PNG: {out} must end in .png")
-    return out
-
-
 def _save(fig: Figure, out: Path) -> Path:
+    """These figures are laid out tightly (not constrained) before they are written."""
     fig.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    FigureCanvasAgg(fig)
-    fig.savefig(out, format="png", dpi=DPI)
-    return out
+    return save_png(fig, out)

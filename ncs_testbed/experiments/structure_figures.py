@@ -29,7 +29,7 @@ from matplotlib import colormaps
 from matplotlib.colors import Normalize
 from matplotlib.figure import Figure
 
-from ncs_testbed.experiments.figures import DPI, _output, _save
+from ncs_testbed.experiments.figures import DPI, png_path, save_png
 
 __all__ = [
     "locus_crossings",
@@ -68,7 +68,7 @@ def plot_storey_response(
         If ``runs`` is empty, a run lacks a key, or its ``t`` and ``x`` are empty, not 1-D or of
         different lengths.
     """
-    out = _output(path)
+    out = png_path(path)
     checked = [
         (str(r["label"]), float(r["mu"]), *_pair(f"run {n}", r["t"], r["x"]))
         for n, r in enumerate(_runs(runs, {"label", "mu", "t", "x"}))
@@ -81,7 +81,7 @@ def plot_storey_response(
         ax.set_ylabel(f"x_{storey} (m)")
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def plot_control_force(
@@ -117,7 +117,7 @@ def plot_control_force(
     ValueError
         If ``t`` and ``force`` (or ``incoming``) are empty, not 1-D or of different lengths.
     """
-    out = _output(path)
+    out = png_path(path)
     t, u = _pair("control force", t, force)
     panels = [("control force (N)", u, label)]
     if incoming is not None:
@@ -131,7 +131,7 @@ def plot_control_force(
             ax.set_title(title, fontsize=9)
         ax.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time (s)")
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def track_branches(roots: np.ndarray) -> np.ndarray:
@@ -253,7 +253,7 @@ def plot_root_locus(
         If the shapes do not match, the gains do not increase, or a value is not finite (NaN
         is allowed when ``tracked``).
     """
-    out = _output(path)
+    out = png_path(path)
     g = _vector("mu", mu)
     z = _roots(roots, gaps=True) if tracked else track_branches(_roots(roots))
     if z.shape[0] != g.size:
@@ -308,7 +308,7 @@ def plot_root_locus(
     ax.grid(True, alpha=0.3)
     if title:
         ax.set_title(title)
-    return _save(fig, out)
+    return save_png(fig, out)
 
 
 def write_traces_csv(path: str | os.PathLike[str], columns: Mapping[str, Sequence[float]]) -> Path:
