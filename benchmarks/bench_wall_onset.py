@@ -2,10 +2,11 @@
 
 For each gain pair, runs ``ncs-testbed onset --time-mode wall`` (the installed command: run
 ``bash scripts/bootstrap.sh`` after changing the code) ``--repeats`` times, one after another,
-and prints per onset τ_obs, its 95 % interval, the half-width as a fraction of τ*_h, the
-prediction for the loop as it ran and whether it lies in the interval, and the wall time; then
-how many onsets met each acceptance figure (half-width ≤ 1 % of τ*_h within 5 minutes, the
-prediction inside the interval).
+and prints per onset the loop delay at the onset τ_loop (configured + measured latency), its
+95 % interval and half-width as a fraction of τ*_h, the prediction for the loop as it ran
+(τ*_h at its mean sample interval) and whether it lies in the interval, the configured onset
+τ_obs with its interval, the latency and the wall time; then how many onsets met each
+acceptance figure (half-width ≤ 1 % of τ*_h within 5 minutes, the prediction inside).
 
     .venv/bin/python benchmarks/bench_wall_onset.py --repeats 5
     .venv/bin/python benchmarks/bench_wall_onset.py --gains 0.3,1.0 0.5,0.8 --repeats 2
@@ -51,22 +52,27 @@ def main() -> int:
         kp, ki = (float(v) for v in pair.split(","))
         print(f"# Kp = {kp:g}, Ki = {ki:g}: {args.repeats} wall-mode onsets, budget {args.budget}")
         print(
-            f"{'#':>2} {'τ_obs ms':>9} {'95 % interval ms':>19} {'±% τ*_h':>8} "
-            f"{'as run ms':>9} {'inside':>6} {'runs':>4} {'wall s':>7} {'latency ms':>10}"
+            f"{'#':>2} {'τ_loop ms':>9} {'95 % interval ms':>19} {'±% τ*_h':>8} "
+            f"{'τ*_h(h̄) ms':>10} {'inside':>6} {'τ_obs ms':>9} {'95 % interval ms':>19} "
+            f"{'runs':>4} {'wall s':>7} {'latency ms':>10}"
         )
         met_width = inside = 0
         for i in range(1, args.repeats + 1):
             d = one_onset(kp, ki, root / f"kp{kp:g}_ki{ki:g}_{i}", args.budget)
-            lo, hi = d["tau_observed_ci"]
-            interval = f"{lo * 1e3:.3f}–{hi * 1e3:.3f}" if lo is not None else "not bounded"
+            interval, configured = (
+                f"{lo * 1e3:.3f}–{hi * 1e3:.3f}" if lo is not None and hi is not None
+                else "not bounded"
+                for lo, hi in (d["tau_loop_observed_ci"], d["tau_observed_ci"])
+            )  # fmt: skip
             rel = d["relative_halfwidth"]
             ok_width = rel is not None and rel <= 0.01 and d["wall_time_s"] <= 300
             met_width += ok_width
             inside += bool(d["prediction_inside"])
             print(
-                f"{i:>2} {d['tau_observed'] * 1e3:>9.3f} {interval:>19} "
-                f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_as_run'] * 1e3:>9.3f} "
-                f"{'yes' if d['prediction_inside'] else 'NO':>6} {len(d['runs']):>4} "
+                f"{i:>2} {d['tau_loop_observed'] * 1e3:>9.3f} {interval:>19} "
+                f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_loop'] * 1e3:>10.3f} "
+                f"{'yes' if d['prediction_inside'] else 'NO':>6} "
+                f"{d['tau_observed'] * 1e3:>9.3f} {configured:>19} {len(d['runs']):>4} "
                 f"{d['wall_time_s']:>7.1f} {d['latency_extra_s'] * 1e3:>10.3f}",
                 flush=True,
             )

@@ -345,3 +345,75 @@ def test_malformed_evaluations_are_rejected(evaluate, match):
         find_noisy_crossing(
             evaluate, TAU, budget_runs=20, target_halfwidth=TARGET, initial_span=SPAN
         )
+
+
+# ---------------------------------------------------------------- the delay the run really had
+
+LATENCY = 1.0e-3  # s, mean extra delay a run gets on top of the one asked for
+LATENCY_SPREAD = 0.2e-3  # s, its spread from run to run (the wall-mode figure)
+
+
+def achieved_runs(rng, *, noise=0.02):
+    """A caller that sets its delay for the latency measured so far, and runs that get more.
+
+    The search asks for the delay τ a run should have; the caller configures τ − L̂, L̂ the
+    mean extra latency of its runs so far (none before the first), and each run gets its own
+    latency on top and reports the delay it had. σ follows that delay, with a small scatter
+    of its own (0.02 1/s, about what wall-mode runs show once their latency is accounted for).
+    """
+    latencies: list[float] = []
+
+    def evaluate(taus):
+        configured = np.asarray(taus, dtype=float) - (np.mean(latencies) if latencies else 0.0)
+        extra = rng.normal(LATENCY, LATENCY_SPREAD, len(taus))
+        latencies.extend(extra)
+        t = configured + extra
+        u = t - TAU
+        real = noise * rng.uniform(0.8, 1.2, t.size)
+        sigma = SLOPE * u + CURV * u * u + rng.normal(0.0, 1.0, t.size) * real
+        omega = OMEGA + OMEGA_SLOPE * u + rng.normal(0.0, OMEGA_NOISE, t.size)
+        return list(zip(t, sigma, real, omega, np.full(t.size, OMEGA_NOISE), strict=True))
+
+    return evaluate
+
+
+@pytest.fixture(scope="module")
+def achieved():
+    rng = np.random.default_rng(3)
+    out = []
+    for _ in range(TRIALS):
+        guess = TAU + rng.normal(0.0, 1.5e-3)
+        settings = {"budget_runs": 400, "target_halfwidth": 0.1e-3, "initial_span": SPAN}
+        out.append(find_noisy_crossing(achieved_runs(rng), guess, achieved=True, **settings))
+    return out
+
+
+def test_the_root_is_in_the_delay_the_runs_had(achieved):
+    # Regressed on the delay asked for, the root would sit LATENCY (1 ms, 10 half-widths)
+    # below TAU, and the run-to-run latency spread (0.2 ms · 140 = 0.028 1/s) would add to
+    # the scatter; on the delay each run had, neither.
+    assert COVER[0] <= covered(achieved) <= COVER[1]
+    assert all(r.stopped_by == "width" and r.halfwidth <= 0.1e-3 for r in achieved)
+    # The latency spread is in the abscissae, not in the scatter: s_extra stays far below
+    # the 0.028 1/s it would add to σ.
+    assert np.median([r.s_extra for r in achieved]) < 0.01
+
+
+def test_an_unmeasured_delay_is_kept_but_not_fitted():
+    def evaluate(taus):
+        rows = achieved_runs(np.random.default_rng(0))(taus)
+        return [(math.nan, *row[1:]) if i == 0 else row for i, row in enumerate(rows)]
+
+    result = find_noisy_crossing(
+        evaluate, TAU, budget_runs=12, target_halfwidth=1e-9, initial_span=SPAN, achieved=True
+    )
+    assert result.runs_total == 12
+    assert math.isnan(result.evaluations[0][1])
+    assert 0 not in result.runs_used
+
+
+def test_achieved_rows_must_carry_the_delay():
+    with pytest.raises(NoisySearchInputError, match=r"\(τ_run, σ, σ_se, ω, ω_se\)"):
+        find_noisy_crossing(
+            _ok, TAU, budget_runs=20, target_halfwidth=TARGET, initial_span=SPAN, achieved=True
+        )

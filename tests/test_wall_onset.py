@@ -1,14 +1,18 @@
 """The wall-mode onset's orchestration, on a synthetic loop (no processes): pilot, search, result.
 
-``run_at_delay`` is replaced by a synthetic σ(τ) = β·(τ − τ₀) with Gaussian noise of known
-size, and ``predict_as_run`` by a constant prediction, so that the assembly can be checked
-exactly: the pilot goes first at 0.98·τ*_h, the search starts from the pilot's prediction,
-every run is kept, and the interval and the as-run prediction are reported consistently.
+``run_at_delay`` is replaced by a synthetic loop whose runs each get their own extra latency
+(mean 1 ms, spread 0.2 ms, as measured in wall mode) and whose σ follows the loop delay, the
+configured delay plus that latency: σ = β·(τ + L − τ₀) with Gaussian noise of known size.
+``predict_as_run`` reads the run's latency and predicts τ*_h. So the assembly can be checked
+exactly: the pilot goes first at 0.98·τ*_h, each run is configured for the loop delay asked
+for less the latency so far, every run is kept, and the two intervals and the predictions are
+reported consistently.
 """
 
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import replace
 from types import SimpleNamespace
 
@@ -22,36 +26,36 @@ from ncs_testbed.experiments.runner import RunOutcome, RunSettings
 
 SETTINGS = RunSettings(kp=0.3, ki=1.0, motor="ayasun", rate_hz=1000.0, time_mode="wall")
 TAU_H = predictions(SETTINGS)["tau_star_sampled"]
-# Per-run noise and slope as measured in wall mode near the default loop's onset.
-NOISE, SLOPE = 0.2, 140.0  # 1/s, and 1/s per s (0.14 1/s per ms)
+# Per-run noise and slope as measured in wall mode near the default loop's onset, once each
+# run's own latency is accounted for; the latency's mean and spread from run to run.
+NOISE, SLOPE = 0.02, 140.0  # 1/s, and 1/s per s (0.14 1/s per ms)
+LATENCY, LATENCY_SPREAD = 1e-3, 0.2e-3  # s
 
 
 def _fake_run(truth: float, rng: np.random.Generator):
     def run(settings, delay, folder):
-        sigma = SLOPE * (delay - truth) + rng.normal(0.0, NOISE)
+        extra = rng.normal(LATENCY, LATENCY_SPREAD)
+        sigma = SLOPE * (delay + extra - truth) + rng.normal(0.0, NOISE)
         fit = ModeFit(sigma, 18.9, 1.0, 0.0, 0.99, 2, 1.0, 4.0, True, "", NOISE, 0.05)
-        as_run = SimpleNamespace(total=object(), window_start_ns=0, to_dict=dict)
-        return RunOutcome(delay, str(folder), fit, None, 1e-3, 0.0, None,
+        as_run = SimpleNamespace(total=object(), window_start_ns=0, to_dict=dict, extra=extra)
+        return RunOutcome(delay, str(folder), fit, None, extra, 0.0, None,
                           np.zeros(1), np.zeros(1), as_run)  # fmt: skip
 
     return run
 
 
-def _prediction(value: float):
-    def predict(motor, kp, ki, integrator, as_run):
-        return SimpleNamespace(
-            predicted_onset_s=value, h_effective_s=1e-3, latency_extra_mean_s=1e-3,
-            tau_star_h_effective_s=TAU_H, left_out=(),
-        )  # fmt: skip
-
-    return predict
+def _predict(motor, kp, ki, integrator, as_run):
+    return SimpleNamespace(
+        predicted_onset_s=TAU_H - as_run.extra, h_effective_s=1e-3,
+        latency_extra_mean_s=as_run.extra, tau_star_h_effective_s=TAU_H, left_out=(),
+    )  # fmt: skip
 
 
 @pytest.fixture
 def synthetic(monkeypatch):
-    truth = TAU_H - 1e-3
+    truth = TAU_H + 0.1e-3  # the loop delay at which σ crosses zero
     monkeypatch.setattr(wall_onset, "run_at_delay", _fake_run(truth, np.random.default_rng(7)))
-    monkeypatch.setattr(wall_onset, "predict_as_run", _prediction(truth))
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
     return truth
 
 
@@ -62,16 +66,46 @@ def test_pilot_search_and_result(synthetic, tmp_path):
     assert result.runs[0].delay == pytest.approx(0.98 * TAU_H, abs=1e-9)
     assert len(result.runs) == 1 + len(c.evaluations) <= 40
     assert c.bounded
+    # The regression is on the loop delay each run had: its abscissae are configured + latency.
+    for (x, *_), run in zip(c.evaluations, result.runs[1:], strict=True):
+        assert x == pytest.approx(run.delay + run.as_run.extra, abs=1e-15)
     # The interval's coverage is checked over many seeds in test_noisy_search; here, one seed,
     # the root lies within 1.5 half-widths (about 3 standard errors: 0.3 % to fail by chance)
-    # of the truth, and the constant prediction is the truth.
+    # of the truth.
     assert abs(c.root - synthetic) <= 1.5 * c.halfwidth
-    assert result.predicted_as_run == synthetic
-    assert result.prediction_inside == (c.ci_low <= synthetic <= c.ci_high)
+    used = [result.runs[i + 1].as_run.extra for i in c.runs_used]
+    assert result.latency == pytest.approx(statistics.fmean(used), rel=1e-12)
+    assert result.predicted_loop == TAU_H
+    assert result.predicted_as_run == pytest.approx(TAU_H - result.latency, abs=1e-15)
+    assert result.prediction_inside == (c.ci_low <= TAU_H <= c.ci_high)
     d = result.as_dict()
-    assert d["tau_observed_ci"] == [c.ci_low, c.ci_high]
+    assert d["tau_loop_observed_ci"] == [c.ci_low, c.ci_high]
     assert d["relative_halfwidth"] == pytest.approx(c.halfwidth / TAU_H)
+    # The configured onset is the loop's less the latency, its interval wider by the
+    # latency's standard error on each side.
+    lo, hi = d["tau_observed_ci"]
+    assert d["tau_observed"] == pytest.approx(c.root - result.latency, abs=1e-15)
+    assert lo < c.ci_low - result.latency
+    assert hi > c.ci_high - result.latency
+    se = statistics.stdev(used) / math.sqrt(len(used))
+    assert d["tau_observed"] - lo == pytest.approx(
+        math.hypot(c.root - c.ci_low, c.quantile * se), rel=1e-12
+    )
     assert math.isfinite(d["omega_observed"])
+
+
+def test_runs_are_configured_for_the_latency_so_far(synthetic, tmp_path):
+    result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=8, target=0.01)
+    runs = result.runs
+    # The first batch asks for the loop delays τ*_h ∓ 3 % about the pilot's prediction
+    # (τ*_h here); the pilot's latency is the only one known then.
+    pilot = runs[0].as_run.extra
+    assert runs[1].delay == pytest.approx(0.97 * TAU_H - pilot, abs=1e-15)
+    assert runs[2].delay == pytest.approx(1.03 * TAU_H - pilot, abs=1e-15)
+    # Later runs are configured with the mean latency of all the runs before them.
+    x = [e[0] for e in result.crossing.evaluations]
+    assert x[0] == pytest.approx(runs[1].delay + runs[1].as_run.extra, abs=1e-15)
+    assert len(x) == len(runs) - 1 == 7
 
 
 def test_lockstep_settings_are_refused(tmp_path):

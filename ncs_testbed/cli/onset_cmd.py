@@ -182,32 +182,36 @@ def _run_wall(args: argparse.Namespace, settings: RunSettings, out: Path) -> int
 
 
 def wall_text(d: dict, out: Path) -> str:
-    """The wall-mode summary: τ_obs ± its interval, ω_obs, the loop as it ran, the margins."""
+    """The wall-mode summary: the onset ± its interval, ω_obs, the loop as it ran, the margins."""
 
     def ms(v: float) -> str:
         return f"{v * 1e3:.3f} ms"
 
-    lo, hi = d["tau_observed_ci"]
+    def interval(lo: float | None, hi: float | None) -> tuple[bool, str]:
+        ok = lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi)
+        return ok, f"{ms(lo)} – {ms(hi)}" if ok else "not bounded"
+
+    level = f"{d['confidence'] * 100:g} %"
+    bounded_, loop_interval = interval(*d["tau_loop_observed_ci"])
+    _, cfg_interval = interval(*d["tau_observed_ci"])
     wlo, whi = d["omega_observed_ci"]
     c = d["crossing"]
-    level = f"{d['confidence'] * 100:g} %"
-    bounded_ = lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi)
-    interval = f"{ms(lo)} – {ms(hi)}" if bounded_ else "not bounded"
-    half = d["tau_observed_halfwidth"]
+    half = d["tau_loop_halfwidth"]
     inside = "inside" if d["prediction_inside"] else "OUTSIDE"
     left = ", ".join(f"{k} {v * 1e3:+.4f} ms" for k, v in d["left_out"].items())
     return "\n".join(
         [
             f"Onset of the loop Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']}), wall, "
             f"h = {d['sample_period'] * 1e3:g} ms, {d['integrator']}:",
-            f"  τ_obs = {ms(d['tau_observed'])} ± {ms(half) if bounded_ else '∞'} ({level}: "
-            f"{interval}; ± {d['relative_halfwidth'] * 100:.2f} % of τ*_h)",
+            f"  loop delay at the onset (configured + measured latency): τ_loop = "
+            f"{ms(d['tau_loop_observed'])} ± {ms(half) if bounded_ else '∞'} ({level}: "
+            f"{loop_interval}; ± {d['relative_halfwidth'] * 100:.2f} % of τ*_h)",
+            f"  prediction for the loop as it ran: τ*_h(h̄ = {ms(d['h_effective_s'])}) = "
+            f"{ms(d['predicted_loop'])}: {inside} the interval",
+            f"  configured delay at the onset: τ_obs = {ms(d['tau_observed'])} ({level}: "
+            f"{cfg_interval}) at a mean extra latency of {ms(d['latency_extra_s'])}; "
+            f"predicted τ*_h(h̄) − latency = {ms(d['predicted_as_run'])}",
             f"  ω_obs = {d['omega_observed']:.4f} rad/s ({level}: {wlo:.4f} – {whi:.4f})",
-            f"  loop as it ran: mean sample interval {ms(d['h_effective_s'])}, extra latency "
-            f"{ms(d['latency_extra_s'])} (mean over the runs)",
-            f"  prediction for the loop as it ran: τ*_h(h̄) − latency = "
-            f"{ms(d['predicted_as_run'])} (spread over the runs {ms(d['predicted_as_run_spread'])})"
-            f": {inside} the interval",
             f"  left out (estimated): {left}",
             f"  τ*_h = {ms(d['tau_star_sampled'])}   τ* = {ms(d['tau_star'])}",
             f"  {len(d['runs'])} runs ({d['runs_used']} in the regression, stopped by "

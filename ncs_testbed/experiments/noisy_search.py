@@ -64,6 +64,14 @@ root in 95.0 % of the searches (93.1–93.5 % with the se 2× too small; ω: 93.
 2.6–5.2 min: a budget of 60 runs keeps it within 5 minutes, at the price of a budget stop (an
 interval somewhat wider than the target) in about 1 search in 15.
 
+The delay a run really had. In wall mode the middleware adds a latency to the configured
+delay that differs from run to run (by about 0.1–0.2 ms here), so σ regressed on the
+configured delay carries that spread as scatter, and its root is the configured delay at the
+runs' average latency. With ``achieved`` each run reports the delay it really had, measured
+from its stamps, and σ is regressed on that: the scatter is then what the fit of σ itself
+leaves, and the root is the delay at which the loop as it ran goes unstable. The design still
+asks for delays about τ̂; the caller turns them into the settings it runs.
+
 ω. The runs' ω in the window are regressed on τ the same way and the line read at τ̂; its
 variance adds the ω slope squared times the variance of τ̂ (delta method), taking the errors of
 σ and ω of one run as independent (they are the real and imaginary parts of the logarithm of the
@@ -229,15 +237,17 @@ def find_noisy_crossing(
     window_factor: float = 3.0,
     bounds: tuple[float, float] = (0.0, math.inf),
     resolution: float | None = 1e-9,
+    achieved: bool = False,
 ) -> NoisyCrossing:
     """Locate τ where a noisy σ(τ) crosses zero, to a confidence interval (see the module doc).
 
     Parameters
     ----------
     evaluate : callable
-        Batch of delays (s) → one (σ 1/s, σ_se 1/s, ω rad/s, ω_se rad/s) per delay, in order.
-        A run whose σ or σ_se is not finite or whose σ_se is negative (a rejected fit) is
-        kept in the record but not fitted; likewise for ω and ω_se in the ω fit.
+        Batch of delays (s) → one (σ 1/s, σ_se 1/s, ω rad/s, ω_se rad/s) per delay, in order;
+        with ``achieved``, one (τ_run s, σ, σ_se, ω, ω_se) per delay. A run whose σ or σ_se
+        is not finite or whose σ_se is negative (a rejected fit) is kept in the record but not
+        fitted; likewise for ω and ω_se in the ω fit.
     guess : float
         Predicted root, s (e.g. τ*_h corrected for the measured latency).
     budget_runs : int
@@ -262,6 +272,10 @@ def find_noisy_crossing(
         Delays outside this interval are never evaluated, s.
     resolution : float or None
         Delays are evaluated on this grid, s (1 ns: the loop's own resolution).
+    achieved : bool
+        The delay a run really had is measured, and differs from the one asked for (in wall
+        mode, by the middleware's latency): ``evaluate`` returns it first in each row, and σ
+        is regressed on it. A run whose τ_run is not finite is kept but not fitted.
 
     Returns
     -------
@@ -288,16 +302,22 @@ def find_noisy_crossing(
             raise NoisySearchInputError(
                 f"evaluate returned {len(out)} results for {len(taus)} delays"
             )
+        width = 5 if achieved else 4
         for t, row in zip(taus, out, strict=True):
             try:
                 values = tuple(float(v) for v in row)
             except (TypeError, ValueError):
                 values = ()
-            if len(values) != 4:
-                raise NoisySearchInputError(
-                    f"evaluate must return (σ, σ_se, ω, ω_se) per delay, got {row!r}"
-                )
-            points.append((t, *values))  # type: ignore[arg-type]
+            if len(values) != width:
+                shape = "(τ_run, σ, σ_se, ω, ω_se)" if achieved else "(σ, σ_se, ω, ω_se)"
+                raise NoisySearchInputError(f"evaluate must return {shape} per delay, got {row!r}")
+            if achieved:
+                tau_run, *rest = values
+                if not math.isfinite(tau_run):
+                    tau_run, rest = t, [math.nan] * 4
+                points.append((tau_run, *rest))  # type: ignore[arg-type]
+            else:
+                points.append((t, *values))  # type: ignore[arg-type]
 
     fit = _Fitter(confidence, initial_span, spread_factor, window_factor)
     run(np.linspace(guess - initial_span, guess + initial_span, max(batch, 2))[:budget_runs])

@@ -1,18 +1,23 @@
 """The observed onset in wall mode, as a measurement: τ_obs with a confidence interval.
 
-In real time one run's growth rate σ scatters (middleware and timer jitter), so the onset is
-not solved from two runs as in lockstep (:mod:`ncs_testbed.experiments.search`): runs are
-repeated near the crossing and σ is regressed on τ
-(:func:`ncs_testbed.experiments.noisy_search.find_noisy_crossing`), which gives τ_obs with a
-95 % interval, and ω_obs with one.
+In real time one run's growth rate σ scatters, so the onset is not solved from two runs as in
+lockstep (:mod:`ncs_testbed.experiments.search`): runs are repeated near the crossing and σ is
+regressed on the delay (:func:`ncs_testbed.experiments.noisy_search.find_noisy_crossing`),
+which gives the onset with a 95 % interval, and ω_obs with one.
 
 Every run is also measured as it ran (:mod:`ncs_testbed.experiments.as_run`): its mean sample
-interval and the extra delay the middleware added on each path. The prediction for the loop as
-it ran is τ*_h at the mean interval minus the mean extra latency, per run, averaged over the
-runs: the configured delay at which that loop should go unstable. It must lie in the interval.
+interval and the extra delay the middleware added on each path. That latency differs from run
+to run (by about 0.1–0.2 ms here), and σ follows the delay the loop really had, so σ is
+regressed on each run's *loop delay*, its configured delay plus its own measured mean extra
+latency. The root is the loop delay at the onset, τ_loop; theory predicts it as τ*_h at the
+runs' mean sample interval, and the prediction must lie in its interval. The configured delay
+at the onset, τ_obs, is τ_loop less the mean extra latency of the runs used, its interval
+widened by that mean's own standard error; the matching prediction is τ*_h(h̄) − latency.
 
-A first run at 0.98·τ*_h measures the latency, and the search starts at its prediction; that
-run is kept in the record and the report, but not in the regression (which places its own).
+A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
+run is configured for the loop delay the search asks for, less the mean extra latency so far.
+The first run is kept in the record and the report, but not in the regression (which places
+its own runs).
 """
 
 from __future__ import annotations
@@ -51,11 +56,12 @@ class WallOnsetResult:
     prediction : dict
         τ*, ω_c, τ*_h and ω_h at the nominal sampling (:func:`~.onset.predictions`).
     crossing : NoisyCrossing
-        The regression, the root and its interval (s), ω_obs and its interval (rad/s).
+        The regression of σ on the loop delay: its root τ_loop and interval (s), ω_obs and its
+        interval (rad/s). Evaluation i of the crossing is run i + 1 (run 0 is the pilot).
     runs : list of RunOutcome
         Every run, the first (the latency pilot) included.
-    as_run : list of AsRunPrediction
-        The prediction for each run as it ran.
+    as_run : list of AsRunPrediction or None
+        The prediction for each run as it ran, None where its latency was not measured.
     wall_time_s : float
         The search's wall time, s.
     """
@@ -64,38 +70,74 @@ class WallOnsetResult:
     prediction: dict[str, float]
     crossing: NoisyCrossing
     runs: list[RunOutcome]
-    as_run: list[AsRunPrediction]
+    as_run: list[AsRunPrediction | None]
     wall_time_s: float
+
+    def _used(self) -> list[AsRunPrediction]:
+        """The as-run predictions of the runs in the regression (all measured runs if none)."""
+        used = [self.as_run[i + 1] for i in self.crossing.runs_used]
+        measured = [p for p in used if p is not None]
+        return measured or [p for p in self.as_run if p is not None]
+
+    def mean_of(self, name: str) -> float:
+        """Mean over the runs used of one AsRunPrediction field (``latency_extra_mean_s`` …)."""
+        return statistics.fmean(float(getattr(p, name)) for p in self._used())
+
+    @property
+    def latency(self) -> float:
+        """Mean extra latency of the runs in the regression, s."""
+        return self.mean_of("latency_extra_mean_s")
+
+    @property
+    def latency_se(self) -> float:
+        """Standard error of that mean, s (0 with one run)."""
+        values = [p.latency_extra_mean_s for p in self._used()]
+        return statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else 0.0
+
+    @property
+    def predicted_loop(self) -> float:
+        """τ*_h at the runs' mean sample interval, s: the loop delay at which it should go."""
+        return self.mean_of("tau_star_h_effective_s")
 
     @property
     def predicted_as_run(self) -> float:
-        """Mean over the runs of τ*_h(h̄) − L̄, s: the onset the loop as it ran should have."""
-        return statistics.fmean(p.predicted_onset_s for p in self.as_run)
-
-    @property
-    def predicted_as_run_spread(self) -> float:
-        """Standard deviation of that prediction over the runs, s (0 with one run)."""
-        values = [p.predicted_onset_s for p in self.as_run]
-        return statistics.stdev(values) if len(values) > 1 else 0.0
+        """τ*_h(h̄) − latency, s: the configured delay at which the loop as it ran should go."""
+        return self.predicted_loop - self.latency
 
     @property
     def prediction_inside(self) -> bool:
-        """Whether the prediction for the loop as it ran lies in the interval on τ_obs."""
+        """Whether τ*_h(h̄) lies in the interval on the loop delay at the onset."""
         c = self.crossing
-        return c.bounded and c.ci_low <= self.predicted_as_run <= c.ci_high
+        return c.bounded and c.ci_low <= self.predicted_loop <= c.ci_high
 
-    def mean_of(self, name: str) -> float:
-        """Mean over the runs of one AsRunPrediction field (e.g. ``latency_extra_mean_s``)."""
-        return statistics.fmean(float(getattr(p, name)) for p in self.as_run)
+    @property
+    def configured(self) -> tuple[float, float, float]:
+        """τ_obs, the configured delay at the onset, and its interval (s).
+
+        τ_loop less the mean latency; each side of the interval is widened, in quadrature, by
+        the t quantile times the latency's standard error.
+        """
+        c = self.crossing
+        root = c.root - self.latency
+        if not c.bounded:
+            return root, -math.inf, math.inf
+        extra = (c.quantile * self.latency_se) ** 2
+        return (
+            root,
+            root - math.sqrt((c.root - c.ci_low) ** 2 + extra),
+            root + math.sqrt((c.ci_high - c.root) ** 2 + extra),
+        )
 
     def as_dict(self) -> dict[str, Any]:
         """The JSON object of ``ncs-testbed onset --time-mode wall --json``."""
         p, c = self.prediction, self.crossing
         tau_h = p["tau_star_sampled"]
+        used = self._used()
         left_out: dict[str, float] = {}
-        for pred in self.as_run:
+        for pred in used:
             for e in pred.left_out:
-                left_out[e.name] = left_out.get(e.name, 0.0) + e.shift_s / len(self.as_run)
+                left_out[e.name] = left_out.get(e.name, 0.0) + e.shift_s / len(used)
+        tau_obs, lo, hi = self.configured
         return {
             "kp": self.settings.kp,
             "ki": self.settings.ki,
@@ -103,28 +145,33 @@ class WallOnsetResult:
             "time_mode": "wall",
             "sample_period": 1.0 / self.settings.rate_hz,
             "integrator": self.settings.integrator,
-            "tau_observed": c.root,
-            "tau_observed_ci": [c.ci_low, c.ci_high],
-            "tau_observed_halfwidth": c.halfwidth,
+            "tau_loop_observed": c.root,
+            "tau_loop_observed_ci": [c.ci_low, c.ci_high],
+            "tau_loop_halfwidth": c.halfwidth,
             "relative_halfwidth": c.halfwidth / tau_h,
+            "tau_observed": tau_obs,
+            "tau_observed_ci": [lo, hi],
+            "tau_observed_halfwidth": (hi - lo) / 2,
+            "relative_halfwidth_configured": (hi - lo) / 2 / tau_h,
             "confidence": c.confidence,
             "omega_observed": c.omega,
             "omega_observed_ci": [c.omega_ci_low, c.omega_ci_high],
             "stopped_by": c.stopped_by,
             "runs_used": len(c.runs_used),
+            "predicted_loop": self.predicted_loop,
             "predicted_as_run": self.predicted_as_run,
-            "predicted_as_run_spread": self.predicted_as_run_spread,
             "prediction_inside": self.prediction_inside,
             "h_effective_s": self.mean_of("h_effective_s"),
-            "latency_extra_s": self.mean_of("latency_extra_mean_s"),
-            "tau_star_sampled_effective": self.mean_of("tau_star_h_effective_s"),
+            "latency_extra_s": self.latency,
+            "latency_extra_se_s": self.latency_se,
+            "tau_star_sampled_effective": self.predicted_loop,
             "left_out": left_out,
             "tau_star": p["tau_star"],
             "omega_c": p["omega_c"],
             "tau_star_sampled": tau_h,
             "omega_sampled": p["omega_sampled"],
             "rel_diff_tau_star_sampled": (c.root - tau_h) / tau_h,
-            "rel_diff_predicted_as_run": (c.root - self.predicted_as_run) / tau_h,
+            "rel_diff_predicted_loop": (c.root - self.predicted_loop) / tau_h,
             "crossing": c.to_dict(),
             "runs": [r.as_dict() for r in self.runs],
             "extra_runs": [],
@@ -141,7 +188,7 @@ def find_wall_onset(
     target: float = 0.01,
     confidence: float = 0.95,
 ) -> WallOnsetResult:
-    """Find τ_obs in wall mode, with its confidence interval.
+    """Find the wall-mode onset, in the loop delay and the configured one, with intervals.
 
     Parameters
     ----------
@@ -152,7 +199,8 @@ def find_wall_onset(
     budget_runs : int
         Most runs, the pilot included (≥ 6).
     target : float
-        Stop once the interval's half-width is at most this fraction of τ*_h.
+        Stop once the half-width of the interval on the loop delay is at most this fraction
+        of τ*_h.
     confidence : float
         Level of the intervals.
 
@@ -175,7 +223,7 @@ def find_wall_onset(
     motor = get_motor(settings.motor)
     numbers = itertools.count(1)
     runs: list[RunOutcome] = []
-    as_run: list[AsRunPrediction] = []
+    as_run: list[AsRunPrediction | None] = []
 
     def one(delay: float) -> RunOutcome:
         folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns"
@@ -185,25 +233,34 @@ def find_wall_onset(
             folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns_x2"
             out = run_at_delay(settings.longer(2.0), delay, folder)
         runs.append(out)
-        if out.as_run is not None and out.as_run.total is not None:
-            as_run.append(
-                predict_as_run(motor, settings.kp, settings.ki, settings.integrator, out.as_run)
-            )
+        measured = out.as_run is not None and out.as_run.total is not None
+        as_run.append(
+            predict_as_run(motor, settings.kp, settings.ki, settings.integrator, out.as_run)
+            if measured
+            else None
+        )
         return out
 
     pilot = one(_PILOT * tau_h)
-    if not as_run:
+    if as_run[0] is None:
         raise OnsetError(f"the first run's latency could not be measured; recording {pilot.mcap}")
-    guess = as_run[0].predicted_onset_s
+    guess = as_run[0].tau_star_h_effective_s
 
-    def evaluate(delays: list[float]) -> list[tuple[float, float, float, float]]:
-        batch = [one(d) for d in delays]  # one at a time: side by side they load each other
-        return [
-            (r.fit.sigma, r.fit.sigma_se, r.fit.omega, r.fit.omega_se)
-            if r.fit.accepted
-            else (math.nan, math.nan, math.nan, math.nan)
-            for r in batch
-        ]
+    def evaluate(loop_delays: list[float]) -> list[tuple[float, ...]]:
+        latencies = [p.latency_extra_mean_s for p in as_run if p is not None]
+        shift = statistics.fmean(latencies)
+        rows: list[tuple[float, ...]] = []
+        for x in loop_delays:  # one at a time: side by side they load each other
+            r = one(max(x - shift, 0.0))
+            p = as_run[-1]
+            if p is None or not r.fit.accepted:
+                rows.append((math.nan,) * 5)
+                continue
+            rows.append(
+                (r.delay + p.latency_extra_mean_s, r.fit.sigma, r.fit.sigma_se, r.fit.omega,
+                 r.fit.omega_se)
+            )  # fmt: skip
+        return rows
 
     crossing = find_noisy_crossing(
         evaluate,
@@ -213,5 +270,7 @@ def find_wall_onset(
         initial_span=_INITIAL_SPAN * tau_h,
         confidence=confidence,
         bounds=(0.5 * tau_h, 1.5 * tau_h),
+        resolution=None,
+        achieved=True,
     )
     return WallOnsetResult(settings, prediction, crossing, runs, as_run, time.monotonic() - t0)

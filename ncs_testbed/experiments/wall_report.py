@@ -2,8 +2,10 @@
 
 ``report.md`` in the onset's folder, with three figures:
 
-- ``sigma_vs_tau.png``: every run's σ with its standard error, the regression line and its
-  confidence band, the interval on τ_obs, the prediction for the loop as it ran, τ*_h and τ*;
+- ``sigma_vs_tau.png``: every run's σ with its standard error against the loop delay it had
+  (configured + measured latency), the regression line and its confidence band, the interval
+  on τ_loop, the prediction for the loop as it ran (τ*_h at its mean sample interval), τ*_h
+  at the nominal interval and τ*;
 - ``latency.png``: histograms of the extra delay on each path (sensor → controller and
   controller → actuator) of the run nearest τ_obs;
 - ``sample_interval.png``: the histogram of that run's motor sample intervals.
@@ -102,7 +104,7 @@ def write_wall_report(
     files["json"] = out / "onset.json"
     if figures:
         files["sigma_vs_tau"] = _sigma_figure(result, out / "sigma_vs_tau.png")
-        nearest = min(result.runs, key=lambda r: abs(r.delay - result.crossing.root))
+        nearest = min(result.runs, key=lambda r: abs(r.delay - result.configured[0]))
         hops = hop_samples(nearest.mcap, nearest.delay, _start(nearest), result.settings.duration)
         files["latency"] = _latency_figure(hops, out / "latency.png")
         files["sample_interval"] = _interval_figure(hops, out / "sample_interval.png")
@@ -143,17 +145,17 @@ def _sigma_figure(result: WallOnsetResult, path: Path) -> Path:
             ax.set_ylim(finite[:, 1].min() - pad, finite[:, 1].max() + pad)
     if c.bounded:
         ax.axvspan(c.ci_low * ms, c.ci_high * ms, color="C2", alpha=0.15,
-                   label=f"τ_obs {c.confidence:.0%} interval")  # fmt: skip
-    ax.axvline(c.root * ms, color="C2", label=f"τ_obs = {c.root * ms:.3f} ms")
-    pred = result.predicted_as_run
-    ax.axvline(pred * ms, color="C3", ls="--", label=f"prediction as run = {pred * ms:.3f} ms")
+                   label=f"τ_loop {c.confidence:.0%} interval")  # fmt: skip
+    ax.axvline(c.root * ms, color="C2", label=f"τ_loop = {c.root * ms:.3f} ms")
+    pred = result.predicted_loop
+    ax.axvline(pred * ms, color="C3", ls="--", label=f"τ*_h(h̄), as run = {pred * ms:.3f} ms")
     p = result.prediction
     ax.axvline(p["tau_star_sampled"] * ms, color="k", ls=":", label="τ*_h (nominal h)")
     ax.axvline(p["tau_star"] * ms, color="0.5", ls=":", label="τ*")
     ax.axhline(0.0, color="k", lw=0.6)
-    ax.set_xlabel("configured total delay τ (ms)")
+    ax.set_xlabel("loop delay: configured total + measured extra latency (ms)")
     ax.set_ylabel("growth rate σ (1/s)")
-    ax.set_title("Wall-mode onset: σ of every run against the delay")
+    ax.set_title("Wall-mode onset: σ of every run against the delay it had")
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     fig.savefig(path)
@@ -203,25 +205,29 @@ def _markdown(d: dict, files: dict[str, Path]) -> str:
         return "n/a" if v is None or not math.isfinite(v) else f"{v * 1e3:.3f} ms"
 
     lo, hi = d["tau_observed_ci"]
+    llo, lhi = d["tau_loop_observed_ci"]
+    level = f"{d['confidence'] * 100:g} %"
     lines = [
         f"# Wall-mode onset: Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']})",
         "",
-        f"- τ_obs = {ms(d['tau_observed'])}, {d['confidence'] * 100:g} % interval "
-        f"{ms(lo)} – {ms(hi)} (half-width {d['relative_halfwidth'] * 100:.2f} % of τ*_h); "
-        f"{d['runs_used']} of {len(d['runs'])} runs in the regression, stopped by "
-        f"{d['stopped_by']}, {d['wall_time_s']:.0f} s.",
+        f"- Loop delay at the onset (configured + measured extra latency, per run): "
+        f"τ_loop = {ms(d['tau_loop_observed'])}, {level} interval {ms(llo)} – {ms(lhi)} "
+        f"(half-width {d['relative_halfwidth'] * 100:.2f} % of τ*_h); {d['runs_used']} of "
+        f"{len(d['runs'])} runs in the regression, stopped by {d['stopped_by']}, "
+        f"{d['wall_time_s']:.0f} s.",
+        f"- Prediction for the loop as it ran, τ*_h at its mean sample interval "
+        f"{ms(d['h_effective_s'])}: {ms(d['predicted_loop'])}, "
+        f"{'inside' if d['prediction_inside'] else 'outside'} the interval.",
+        f"- Configured delay at the onset: τ_obs = {ms(d['tau_observed'])}, {level} interval "
+        f"{ms(lo)} – {ms(hi)}, at the runs' mean extra latency {ms(d['latency_extra_s'])} "
+        f"(standard error {ms(d['latency_extra_se_s'])}, in the interval); predicted "
+        f"τ*_h(h̄) − latency = {ms(d['predicted_as_run'])}.",
         f"- ω_obs = {d['omega_observed']:.4f} rad/s, interval "
         f"{d['omega_observed_ci'][0]:.4f} – {d['omega_observed_ci'][1]:.4f} rad/s.",
-        f"- The loop as it ran (mean over the runs): sample interval {ms(d['h_effective_s'])}, "
-        f"extra latency {ms(d['latency_extra_s'])}; τ*_h at that interval "
-        f"{ms(d['tau_star_sampled_effective'])}.",
-        f"- Prediction for the loop as it ran, τ*_h(h̄) − latency: {ms(d['predicted_as_run'])} "
-        f"(spread over the runs {ms(d['predicted_as_run_spread'])}): "
-        f"{'inside' if d['prediction_inside'] else 'outside'} the interval.",
         f"- τ*_h (nominal sampling) = {ms(d['tau_star_sampled'])}; τ* = {ms(d['tau_star'])}.",
         "",
-        "Included in the prediction: the mean sample interval (in τ*_h) and the mean extra "
-        "latency of each path. Left out, with their estimated shift of the onset:",
+        "Included in the prediction: the mean sample interval (in τ*_h) and each run's own mean "
+        "extra latency (in its loop delay). Left out, with their estimated shift of the onset:",
         "",
     ]
     lines += [f"- {name}: {v * 1e3:+.4f} ms" for name, v in d["left_out"].items()]
@@ -232,8 +238,8 @@ def _markdown(d: dict, files: dict[str, Path]) -> str:
     ):
         if key in files:
             lines += ["", f"## {title}", "", f"![{title}]({files[key].name})"]
-    lines += ["", "## Runs", "", "| # | τ (ms) | σ (1/s) | σ se | ω (rad/s) | latency (ms) |",
-              "|---|---|---|---|---|---|"]  # fmt: skip
+    lines += ["", "## Runs", "", "| # | configured τ (ms) | σ (1/s) | σ se | ω (rad/s) "
+              "| latency (ms) |", "|---|---|---|---|---|---|"]  # fmt: skip
     for i, r in enumerate(d["runs"], 1):
         fit = r["fit"]
         lat = r.get("latency_extra_s")

@@ -63,10 +63,11 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
 
 @pytest.mark.slow
 def test_wall_onset_interval_holds_the_prediction_as_run(tmp_path):
-    """Real time, the full search: τ_obs ± its 95 % interval, and the loop as it ran.
+    """Real time, the full search: the onset ± its 95 % interval, and the loop as it ran.
 
-    The prediction for the loop as it ran (τ*_h at the mean sample interval, less the mean
-    extra latency) must lie in the interval, and the interval must be bounded. A correct 95 %
+    The prediction for the loop as it ran (τ*_h at its mean sample interval) must lie in the
+    interval on the loop delay at the onset (configured + measured latency), and the interval
+    must be bounded. A correct 95 %
     interval misses a true value 1 time in 20, so this test alone can fail by chance at that
     rate; the repeated measurement is in benchmarks/bench_wall_onset.py. Slow (a few minutes of
     real time): run with ``-m slow``.
@@ -79,7 +80,8 @@ def test_wall_onset_interval_holds_the_prediction_as_run(tmp_path):
     d = json.loads(done.stdout)
     assert d["time_mode"] == "wall"
     assert d["latency_extra_s"] > 0  # the middleware adds, never subtracts
-    lo, hi = d["tau_observed_ci"]
+    lo, hi = d["tau_loop_observed_ci"]
     assert lo is not None
     assert hi is not None
-    assert lo <= d["predicted_as_run"] <= hi
+    assert lo <= d["predicted_loop"] <= hi
+    assert d["prediction_inside"]

@@ -1,15 +1,17 @@
 """A short wall-mode onset: the whole measurement chain on real middleware, in a minute.
 
-Six real-time runs (the latency pilot and five near the predicted onset) give τ_obs with a 95 %
-interval, the loop as it ran and its prediction, and the report. The interval of so few runs
+Six real-time runs (the latency pilot and five near the predicted onset) give the onset, in
+the loop delay each run had and in the configured delay, with 95 % intervals, the loop as it
+ran and its prediction, and the report. The interval of so few runs
 is wide, and its check here is made safe on purpose: the test asserts only what holds with
 overwhelming probability when the chain is right,
 
-- the interval contains τ_obs, and the prediction and τ_obs are within 10 % of τ*_h of each
-  other: with five runs the root's standard error is about 1–2 ms (2–4 % of τ*_h), so an honest
-  10 % miss is more than 2.5 standard errors beyond any offset seen between prediction and
-  observation on this machine (at most 3.5 ms, 7.5 %), while a broken chain (a wrong delay, a
-  σ of the wrong sign, a latency that is not subtracted) moves it by far more;
+- the interval contains τ_loop, and the prediction τ*_h(h̄) and τ_loop are within 10 % of
+  τ*_h of each other (the configured onset is τ_loop less the measured latency): with five
+  runs the root's standard error is about 1–2 ms (2–4 % of τ*_h), so an honest 10 % miss is
+  more than 2.5 standard errors beyond any offset seen between prediction and observation on
+  this machine (at most 3.5 ms, 7.5 %), while a broken chain (a wrong delay, a σ of the wrong
+  sign, a latency that is not added) moves it by far more;
 - the measured latency is positive and below 20 ms (a run that ran its loop at all).
 
 The statistical claim itself (coverage, half-width) is measured in
@@ -43,10 +45,14 @@ def test_short_wall_onset(tmp_path):
     assert len(d["runs"]) >= 6
     assert d["stopped_by"] == "budget"
     assert 0.0 < d["latency_extra_s"] < 0.02
-    lo, hi = d["tau_observed_ci"]
-    if lo is not None and hi is not None:
-        assert lo <= d["tau_observed"] <= hi
-    assert abs(d["tau_observed"] - d["predicted_as_run"]) <= 0.1 * tau_h
+    for key in ("tau_loop_observed", "tau_observed"):
+        lo, hi = d[f"{key}_ci"]
+        if lo is not None and hi is not None:
+            assert lo <= d[key] <= hi
+    assert abs(d["tau_loop_observed"] - d["predicted_loop"]) <= 0.1 * tau_h
+    assert d["tau_observed"] == pytest.approx(
+        d["tau_loop_observed"] - d["latency_extra_s"], abs=1e-12
+    )
     assert math.isfinite(d["omega_observed"])
     assert abs(d["omega_observed"] - d["omega_sampled"]) <= 0.1 * d["omega_sampled"]
     for name in ("report.md", "onset.json", "sigma_vs_tau.png", "latency.png",
