@@ -10,6 +10,11 @@ acceptance figure (half-width ≤ 1 % of τ*_h within 5 minutes, the prediction 
 
     .venv/bin/python benchmarks/bench_wall_onset.py --repeats 5
     .venv/bin/python benchmarks/bench_wall_onset.py --gains 0.3,1.0 0.5,0.8 --repeats 2
+    .venv/bin/python benchmarks/bench_wall_onset.py --two-hosts --repeats 5   # as root
+
+``--two-hosts`` runs each onset across two network namespaces joined by a veth pair
+(:func:`ncs_testbed.ros.netns.namespace_pair`): the motor in one, the onset command with the
+controller, the relays and the recorder in the other (``--motor-netns``).
 """
 
 from __future__ import annotations
@@ -20,17 +25,25 @@ import subprocess
 import sys
 import tempfile
 import time
+from contextlib import nullcontext
 from pathlib import Path
+
+from ncs_testbed.ros.netns import namespace_pair
 
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
 
 
-def one_onset(kp: float, ki: float, out: Path, budget: int) -> dict:
-    """One wall-mode onset's JSON (and its wall time, s, under ``bench_wall_s``)."""
+def one_onset(kp: float, ki: float, out: Path, budget: int, pair=None) -> dict:
+    """One wall-mode onset's JSON (and its wall time, s, under ``bench_wall_s``).
+
+    With a namespace ``pair`` the motor runs in its first namespace, the rest in its second.
+    """
     t0 = time.monotonic()
+    where = [] if pair is None else pair.exec_prefix(pair.b)
+    hosts = [] if pair is None else ["--motor-netns", pair.a]
     done = subprocess.run(
-        [EXE, "onset", "--time-mode", "wall", "--kp", str(kp), "--ki", str(ki),
-         "--max-runs", str(budget), "--json", "--out", str(out)],
+        [*where, EXE, "onset", "--time-mode", "wall", "--kp", str(kp), "--ki", str(ki),
+         "--max-runs", str(budget), "--json", "--out", str(out), *hosts],
         capture_output=True, text=True, check=False,
     )  # fmt: skip
     if done.returncode != 0:
@@ -46,43 +59,53 @@ def main() -> int:
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--budget", type=int, default=40, help="runs per onset (40)")
     p.add_argument("--out", default=None, help="keep the onsets' folders here")
+    p.add_argument(
+        "--two-hosts",
+        action="store_true",
+        help="motor in one network namespace, the rest in another",
+    )
     args = p.parse_args()
     root = Path(args.out or tempfile.mkdtemp(prefix="bench_wall_onset-"))
-    for pair in args.gains:
-        kp, ki = (float(v) for v in pair.split(","))
-        print(f"# Kp = {kp:g}, Ki = {ki:g}: {args.repeats} wall-mode onsets, budget {args.budget}")
-        print(
-            f"{'#':>2} {'τ_loop ms':>9} {'95 % interval ms':>19} {'±% τ*_h':>8} "
-            f"{'τ*_h(h̄) ms':>10} {'inside':>6} {'τ_obs ms':>9} {'95 % interval ms':>19} "
-            f"{'runs':>4} {'wall s':>7} {'latency ms':>10}"
-        )
-        met_width = inside = 0
-        for i in range(1, args.repeats + 1):
-            d = one_onset(kp, ki, root / f"kp{kp:g}_ki{ki:g}_{i}", args.budget)
-            interval, configured = (
-                f"{lo * 1e3:.3f}–{hi * 1e3:.3f}" if lo is not None and hi is not None
-                else "not bounded"
-                for lo, hi in (d["tau_loop_observed_ci"], d["tau_observed_ci"])
-            )  # fmt: skip
-            rel = d["relative_halfwidth"]
-            ok_width = rel is not None and rel <= 0.01 and d["wall_time_s"] <= 300
-            met_width += ok_width
-            inside += bool(d["prediction_inside"])
-            print(
-                f"{i:>2} {d['tau_loop_observed'] * 1e3:>9.3f} {interval:>19} "
-                f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_loop'] * 1e3:>10.3f} "
-                f"{'yes' if d['prediction_inside'] else 'NO':>6} "
-                f"{d['tau_observed'] * 1e3:>9.3f} {configured:>19} {len(d['runs']):>4} "
-                f"{d['wall_time_s']:>7.1f} {d['latency_extra_s'] * 1e3:>10.3f}",
-                flush=True,
-            )
-        tau_h = d["tau_star_sampled"]
-        print(
-            f"  τ*_h = {tau_h * 1e3:.3f} ms; half-width ≤ 1 % within 300 s: {met_width} of "
-            f"{args.repeats}; prediction inside: {inside} of {args.repeats}\n"
-        )
+    with namespace_pair() if args.two_hosts else nullcontext() as hosts:
+        for gains in args.gains:
+            kp, ki = (float(v) for v in gains.split(","))
+            onsets(kp, ki, args.repeats, args.budget, root, hosts)
     print(f"folders: {root}")
     return 0
+
+
+def onsets(kp: float, ki: float, repeats: int, budget: int, root: Path, hosts) -> None:
+    """Print ``repeats`` onsets of one gain pair, and how many met each acceptance figure."""
+    layout = "" if hosts is None else ", motor and the rest in two network namespaces"
+    print(f"# Kp = {kp:g}, Ki = {ki:g}: {repeats} wall-mode onsets, budget {budget}{layout}")
+    print(
+        f"{'#':>2} {'τ_loop ms':>9} {'95 % interval ms':>19} {'±% τ*_h':>8} "
+        f"{'τ*_h(h̄) ms':>10} {'inside':>6} {'τ_obs ms':>9} {'95 % interval ms':>19} "
+        f"{'runs':>4} {'wall s':>7} {'latency ms':>10}"
+    )
+    met_width = inside = 0
+    for i in range(1, repeats + 1):
+        d = one_onset(kp, ki, root / f"kp{kp:g}_ki{ki:g}_{i}", budget, hosts)
+        interval, configured = (
+            f"{lo * 1e3:.3f}–{hi * 1e3:.3f}" if lo is not None and hi is not None
+            else "not bounded"
+            for lo, hi in (d["tau_loop_observed_ci"], d["tau_observed_ci"])
+        )  # fmt: skip
+        rel = d["relative_halfwidth"]
+        met_width += rel is not None and rel <= 0.01 and d["wall_time_s"] <= 300
+        inside += bool(d["prediction_inside"])
+        print(
+            f"{i:>2} {d['tau_loop_observed'] * 1e3:>9.3f} {interval:>19} "
+            f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_loop'] * 1e3:>10.3f} "
+            f"{'yes' if d['prediction_inside'] else 'NO':>6} "
+            f"{d['tau_observed'] * 1e3:>9.3f} {configured:>19} {len(d['runs']):>4} "
+            f"{d['wall_time_s']:>7.1f} {d['latency_extra_s'] * 1e3:>10.3f}",
+            flush=True,
+        )
+    print(
+        f"  τ*_h = {d['tau_star_sampled'] * 1e3:.3f} ms; half-width ≤ 1 % within 300 s: "
+        f"{met_width} of {repeats}; prediction inside: {inside} of {repeats}\n"
+    )
 
 
 if __name__ == "__main__":

@@ -108,6 +108,33 @@ def test_runs_are_configured_for_the_latency_so_far(synthetic, tmp_path):
     assert len(x) == len(runs) - 1 == 7
 
 
+def test_runs_are_weighted_equally_and_failed_fits_left_out(monkeypatch, tmp_path):
+    truth = TAU_H + 0.1e-3
+    base = _fake_run(truth, np.random.default_rng(11))
+    count = iter(range(10_000))
+
+    def run(settings, delay, folder):
+        out = base(settings, delay, folder)
+        if next(count) % 5 == 3:  # every fifth run a failed fit: σ far off, se ≥ 1 1/s
+            out.fit = replace(out.fit, sigma=out.fit.sigma + 5.0, sigma_se=30.0)
+        return out
+
+    monkeypatch.setattr(wall_onset, "run_at_delay", run)
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
+    result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=40, target=0.01)
+    c = result.crossing
+    failed = [i for i, r in enumerate(result.runs[1:]) if r.fit.sigma_se >= 1.0]
+    assert failed
+    assert not set(failed) & set(c.runs_used)
+    assert all(math.isnan(c.evaluations[i][1]) for i in failed)
+    # The others reach the search with no se of their own: it estimates their scatter, about
+    # NOISE (0.02 1/s; ±50 % for the ~20 runs in the window).
+    assert all(c.evaluations[i][2] == 0.0 for i in c.runs_used)
+    assert 0.5 * NOISE < c.s_extra < 1.5 * NOISE
+    assert abs(c.root - truth) <= 1.5 * c.halfwidth
+    assert len(c.runs_used) >= 20
+
+
 def test_lockstep_settings_are_refused(tmp_path):
     with pytest.raises(OnsetError, match="wall"):
         wall_onset.find_wall_onset(replace(SETTINGS, time_mode="lockstep"), tmp_path)

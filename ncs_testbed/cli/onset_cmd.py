@@ -18,6 +18,7 @@ from ncs_testbed.experiments.capacity import default_workers
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
 from ncs_testbed.ros.lockstep_run import LockstepRunError
+from ncs_testbed.ros.netns import netns_prefix
 from pi_controller.law import INTEGRATORS
 
 __all__ = ["register", "run"]
@@ -75,6 +76,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         "τ*_h wide on each side (0.01)",
     )
     p.add_argument(
+        "--motor-netns",
+        default=None,
+        metavar="NAME",
+        help="wall mode across two hosts: run the motor in this network namespace (ip netns), "
+        "the other nodes where this command runs, with discovery over the subnet",
+    )
+    p.add_argument(
         "--no-figures", action="store_true", help="skip the extra runs of the figures and report"
     )
     p.add_argument(
@@ -116,6 +124,11 @@ def settings_from_args(args: argparse.Namespace) -> RunSettings:
         # Wall mode under SCHED_FIFO where permitted, as ``ncs-testbed run`` does.
         realtime_priority=default_priority(None) if args.time_mode == "wall" else 0,
     )
+    if args.motor_netns is not None:
+        if args.time_mode != "wall":
+            raise ValueError("--motor-netns needs --time-mode wall (lockstep runs on one host)")
+        netns_prefix(args.motor_netns)  # ValueError naming the namespace if it does not exist
+        settings = replace(settings, motor_netns=args.motor_netns)
     pred = predictions(settings)
     settings = with_duration(settings, pred["omega_sampled"] or pred["omega_c"])
     if args.duration is not None:

@@ -31,7 +31,9 @@ in it show a quadratic term beyond 4 standard errors (a kink or a plateau, far s
 curvature of σ(τ) over a few ms): the early, exploratory runs then drop out. The runs used are
 reported, with the quadratic coefficient as a check of the line.
 
-Design. For n runs about the root with rms distance D from it and noise s_r per run, the
+Design. For n runs about the root with rms distance D from it and noise s_r per run (the
+root of the harmonic mean of the runs' se² + s², the noise of the run the weighted fit
+effectively has), the
 interval's half-width is t·(s_r/|β|)/√(n − t²·(s_r/(|β|·D))²): centring the runs on τ̂ removes
 the term in (τ̂ − τ̄)², and D ≳ s_r/|β| makes the Fieller penalty small, while the curvature
 bias σ''·D²/(2β) grows as D². Each batch therefore goes to τ̂ ± d, d = κ·s_r/β_low
@@ -484,6 +486,9 @@ def _extra_variance(x: np.ndarray, y: np.ndarray, se2: np.ndarray, dof: int) -> 
     """
     if dof < 1:
         return 0.0
+    if not se2.any():
+        # No run has an se of its own: χ²(s²) = RSS/s², so s² is the residual variance.
+        return max(_wls(x, y, np.ones_like(x))[3] / dof, 0.0)
 
     def excess(s2: float) -> tuple[float, float]:
         w = 1.0 / np.maximum(se2 + s2, _V_FLOOR)
@@ -571,7 +576,7 @@ class _Fitter:
 
     def spread(self, line: _Line, se2: np.ndarray) -> tuple[float, float]:
         """Design spread d (s) and per-run noise s_r (1/s), from the runs fitted."""
-        noise = math.sqrt(float(se2.sum()) / se2.size + line.s2)
+        noise = _typical_noise(se2, line.s2)
         slope = abs(line.b)
         low = max(slope - 2.0 * math.sqrt(line.cov[1, 1]), slope / 3)
         d = self.spread_factor * noise / low if low > 0 else math.inf
@@ -643,7 +648,7 @@ class _Fitter:
             if line is None:
                 return [centre + explore * (-1) ** k for k in range(size)], explore
             d, score = explore, "slope"
-            noise = math.sqrt(float(se2[used].sum()) / used.size + line.s2)
+            noise = _typical_noise(se2[used], line.s2)
         else:
             (d, noise), score = self.spread(line, se2[used]), "width"
             centre = _root(line)
@@ -657,6 +662,17 @@ class _Fitter:
             info = info + weight * np.array([[1.0, u], [u, u * u]])
             chosen.append(centre + u)
         return chosen, explore
+
+
+def _typical_noise(se2: np.ndarray, s2: float) -> float:
+    """Per-run noise s_r of the runs fitted, 1/s: the root of the harmonic mean of se² + s².
+
+    1/s_r² is the mean weight of a run, so s_r is the noise of the run the fit effectively
+    has. An arithmetic mean would let one poorly fitted run (se of 10–100 1/s, which happens
+    in wall mode and gets no weight in the fit) widen the design to its cap.
+    """
+    weights = 1.0 / np.maximum(se2 + s2, _V_FLOOR)
+    return float(1.0 / math.sqrt(float(np.mean(weights))))
 
 
 def _inverse(m: np.ndarray) -> np.ndarray:

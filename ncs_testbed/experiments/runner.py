@@ -34,6 +34,7 @@ from ncs_testbed.experiments.as_run import AsRun, loop_as_run
 from ncs_testbed.experiments.modefit import ModeFit, fit_dominant_mode
 from ncs_testbed.experiments.response import StepQuality, step_quality
 from ncs_testbed.recording.arrays import load
+from ncs_testbed.ros.netns import netns_prefix
 from ncs_testbed.spec import LoopSpec, RelaySpec, SpecError
 
 __all__ = [
@@ -100,6 +101,10 @@ class RunSettings:
     # 2-core host it cuts the run-to-run scatter of σ 8–21× and the extra latency from 5.2 to
     # 1.4 ms (docs/results/wall_noise.md).
     realtime_priority: int = 0
+    # Wall mode across two "hosts": the motor runs in this network namespace (``ip netns``),
+    # the other nodes and this process in the one this process is in, discovery over the
+    # subnet (the two-host layout, :mod:`ncs_testbed.ros.netns`). None: all on one host.
+    motor_netns: str | None = None
 
     def relay(self, delay_ns: int, seed: int) -> RelaySpec:
         """The RelaySpec of one relay whose share of the delay is ``delay_ns`` (ns)."""
@@ -270,11 +275,16 @@ def _speed_trace(
     return t, y, clipped, age
 
 
-def _run_wall(spec: LoopSpec, out_dir: Path) -> int:
-    """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s."""
+def _run_wall(spec: LoopSpec, out_dir: Path, motor_netns: str | None = None) -> int:
+    """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s.
+
+    With ``motor_netns`` the motor runs in that network namespace, and discovery goes over
+    the subnet instead of localhost.
+    """
     from ncs_testbed.ros.launcher import running_loop  # rclpy only for wall runs
 
-    with running_loop(spec, out_dir) as loop:
+    prefixes = None if motor_netns is None else {"dc_motor_sim": netns_prefix(motor_netns)}
+    with running_loop(spec, out_dir, prefixes=prefixes, localhost_only=motor_netns is None) as loop:
         mon = loop.monitor
         if not mon.spin_until(
             lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None, 30.0
@@ -321,7 +331,7 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
         start_ns = 0
         rtf = result.report.get("real_time_factor")
     else:
-        start_ns = _run_wall(spec, out_dir)
+        start_ns = _run_wall(spec, out_dir, settings.motor_netns)
     wall = time.monotonic() - t0
     wall_mode = settings.time_mode == "wall"
     t, y, clipped, age = _speed_trace(

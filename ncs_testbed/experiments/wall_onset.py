@@ -14,6 +14,18 @@ runs' mean sample interval, and the prediction must lie in its interval. The con
 at the onset, τ_obs, is τ_loop less the mean extra latency of the runs used, its interval
 widened by that mean's own standard error; the matching prediction is τ*_h(h̄) − latency.
 
+The runs are weighted equally. Measured on this machine (six onsets, 149 runs under
+SCHED_FIFO), runs whose fit has σ_se < 1 1/s scatter about a quadratic in the loop delay by
+0.006–0.02 1/s rms whatever their σ_se (0.0064 1/s for σ_se < 0.01, 0.011 for 0.1–1): the
+fit's standard error, right for noise on the signal (:mod:`ncs_testbed.experiments.modefit`),
+does not measure what perturbs a wall run, so it is no weight. Runs with σ_se ≥ 1 1/s missed
+it by 0.01–8 1/s: failed fits, kept in the record but not fitted. So the search gets no
+per-run se, and estimates the scatter from the runs themselves (its residual variance), with
+Student's t. With that, ``_MIN_RUNS`` = 20 runs in the window before a width stop: in 200
+simulated searches of this kind (scatter 0.008 1/s, latency spread 0.12 ms, se unrelated to
+the error, one run in ten a failed fit) the interval covered the root in 95.5 % (96.5 % with
+30, 92.5 % with 12), after 28 runs at the median.
+
 A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
 run is configured for the loop delay the search asks for, less the mean extra latency so far.
 The first run is kept in the record and the report, but not in the regression (which places
@@ -43,6 +55,10 @@ _PILOT = 0.98
 # Half-width of the first design about the prediction, as a fraction of τ*_h: σ(τ) is close to
 # linear over it (its curvature moves the root by well under the target over ±3 %).
 _INITIAL_SPAN = 0.03
+# A fit with a larger σ standard error (1/s) failed (module docstring).
+_FAILED_FIT_SE = 1.0
+# Runs in the window before the search may stop on the width (module docstring).
+_MIN_RUNS = 20
 
 
 @dataclass
@@ -253,13 +269,11 @@ def find_wall_onset(
         for x in loop_delays:  # one at a time: side by side they load each other
             r = one(max(x - shift, 0.0))
             p = as_run[-1]
-            if p is None or not r.fit.accepted:
+            if p is None or not r.fit.accepted or not r.fit.sigma_se < _FAILED_FIT_SE:
                 rows.append((math.nan,) * 5)
                 continue
-            rows.append(
-                (r.delay + p.latency_extra_mean_s, r.fit.sigma, r.fit.sigma_se, r.fit.omega,
-                 r.fit.omega_se)
-            )  # fmt: skip
+            # No per-run se: equal weights, the scatter estimated from the runs.
+            rows.append((r.delay + p.latency_extra_mean_s, r.fit.sigma, 0.0, r.fit.omega, 0.0))
         return rows
 
     crossing = find_noisy_crossing(
@@ -270,6 +284,7 @@ def find_wall_onset(
         initial_span=_INITIAL_SPAN * tau_h,
         confidence=confidence,
         bounds=(0.5 * tau_h, 1.5 * tau_h),
+        min_runs=_MIN_RUNS,
         resolution=None,
         achieved=True,
     )

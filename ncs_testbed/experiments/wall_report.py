@@ -127,16 +127,19 @@ def _sigma_figure(result: WallOnsetResult, path: Path) -> Path:
     used = set(c.runs_used)
     ev = np.array([e[:3] for e in c.evaluations], dtype=float)
     if ev.size:
+        # The error bars are each fit's own standard error (evaluation i is run i + 1); the
+        # regression weights the runs equally (wall_onset's module docstring).
+        ev[:, 2] = [r.fit.sigma_se for r in result.runs[1 : len(ev) + 1]]
         inside = np.array([i in used for i in range(len(ev))])
         ax.errorbar(ev[inside, 0] * ms, ev[inside, 1], yerr=1.96 * ev[inside, 2], fmt="o",
-                    ms=4, color="C0", label="runs in the regression (±1.96 se)")  # fmt: skip
+                    ms=4, color="C0", label="runs fitted (±1.96 se of each fit)")  # fmt: skip
         if (~inside).any():
             ax.errorbar(ev[~inside, 0] * ms, ev[~inside, 1], yerr=1.96 * ev[~inside, 2],
                         fmt="o", ms=4, color="0.6", label="runs outside the window")  # fmt: skip
         span = np.linspace(ev[:, 0].min(), ev[:, 0].max(), 200)
         lo, hi = confidence_band(c, span)
         fit = c.intercept + c.slope * (span - c.line_center)
-        ax.plot(span * ms, fit, color="C1", label="weighted regression")
+        ax.plot(span * ms, fit, color="C1", label="regression")
         ax.fill_between(span * ms, lo, hi, color="C1", alpha=0.2, label=f"{c.confidence:.0%} band")
         # Scaled to the σ values: one poorly fitted run's error bar must not flatten the rest.
         finite = ev[np.isfinite(ev[:, 1]) & np.isfinite(ev[:, 2])]

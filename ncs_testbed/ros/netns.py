@@ -38,6 +38,7 @@ __all__ = [
     "NetnsError",
     "namespace_pair",
     "namespace_star",
+    "netns_prefix",
     "netns_unavailable_reason",
 ]
 
@@ -54,6 +55,31 @@ _counter = itertools.count()
 
 class NetnsError(RuntimeError):
     """An ``ip`` command that sets up or removes the namespaces failed."""
+
+
+_NETNS_DIR = "/run/netns"  # where ``ip netns add`` puts a named namespace
+
+
+def netns_prefix(name: str) -> list[str]:
+    """Command prefix that runs a program in the existing named network namespace ``name``.
+
+    Raises
+    ------
+    ValueError
+        If ``name`` is not a plain name (no ``/``, not ``.`` or ``..``), or no such
+        namespace exists (``ip netns list`` names the ones that do).
+    """
+    if (
+        not isinstance(name, str)
+        or not name
+        or "/" in name
+        or name in (".", "..")
+        or ("\0" in name)
+    ):
+        raise ValueError(f"a network namespace name must be a plain name, got {name!r}")
+    if not os.path.exists(os.path.join(_NETNS_DIR, name)):
+        raise ValueError(f"no network namespace {name!r} (see ip netns list)")
+    return ["ip", "netns", "exec", name]
 
 
 def _ip(*args: str) -> subprocess.CompletedProcess[str]:
@@ -149,7 +175,7 @@ class NamespacePair:
         """Command prefix that runs a program inside ``namespace``."""
         if namespace not in self.names:
             raise ValueError(f"{namespace!r} is not one of {self.names}")
-        return ["ip", "netns", "exec", namespace]
+        return netns_prefix(namespace)
 
     def inode(self, namespace: str) -> int:
         """Inode of the namespace; equals ``os.stat(f"/proc/{pid}/ns/net").st_ino`` of members."""
@@ -288,7 +314,7 @@ class NamespaceStar:
         """Command prefix that runs a program inside ``namespace``."""
         if namespace not in self.names:
             raise ValueError(f"{namespace!r} is not one of {self.names}")
-        return ["ip", "netns", "exec", namespace]
+        return netns_prefix(namespace)
 
     def inode(self, namespace: str) -> int:
         """Inode of the namespace; equals ``os.stat(f"/proc/{pid}/ns/net").st_ino`` of members."""
