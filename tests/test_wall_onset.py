@@ -135,6 +135,35 @@ def test_runs_are_weighted_equally_and_failed_fits_left_out(monkeypatch, tmp_pat
     assert len(c.runs_used) >= 20
 
 
+def test_a_run_that_fails_to_run_is_started_again_once(monkeypatch, tmp_path):
+    base = _fake_run(TAU_H + 0.1e-3, np.random.default_rng(5))
+    calls = iter(range(10_000))
+
+    def run(settings, delay, folder):
+        k = next(calls)
+        if k == 3:
+            raise RuntimeError("the controller did not take the set-point 10 rad/s within 10 s")
+        return base(settings, delay, folder)
+
+    monkeypatch.setattr(wall_onset, "run_at_delay", run)
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
+    result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=8, target=0.01)
+    assert len(result.runs) == 8
+    (event,) = result.as_dict()["restarted_runs"]
+    assert "set-point" in event["error"]
+    # The failed attempt's folder is not one of the runs kept (the fake's mcap is its folder).
+    assert event["folder"] not in {r.mcap for r in result.runs}
+
+
+def test_a_run_that_fails_twice_aborts_the_onset(monkeypatch, tmp_path):
+    def run(settings, delay, folder):
+        raise RuntimeError("feedback exited during the run")
+
+    monkeypatch.setattr(wall_onset, "run_at_delay", run)
+    with pytest.raises(RuntimeError, match="feedback exited"):
+        wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=8, target=0.01)
+
+
 def test_lockstep_settings_are_refused(tmp_path):
     with pytest.raises(OnsetError, match="wall"):
         wall_onset.find_wall_onset(replace(SETTINGS, time_mode="lockstep"), tmp_path)

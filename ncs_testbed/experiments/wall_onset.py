@@ -38,7 +38,7 @@ import itertools
 import math
 import statistics
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -80,6 +80,8 @@ class WallOnsetResult:
         The prediction for each run as it ran, None where its latency was not measured.
     wall_time_s : float
         The search's wall time, s.
+    restarts : list of dict
+        Runs that failed to run (``folder``, ``error``) and were started again.
     """
 
     settings: RunSettings
@@ -88,6 +90,7 @@ class WallOnsetResult:
     runs: list[RunOutcome]
     as_run: list[AsRunPrediction | None]
     wall_time_s: float
+    restarts: list[dict[str, str]] = field(default_factory=list)
 
     def _used(self) -> list[AsRunPrediction]:
         """The as-run predictions of the runs in the regression (all measured runs if none)."""
@@ -191,6 +194,7 @@ class WallOnsetResult:
             "crossing": c.to_dict(),
             "runs": [r.as_dict() for r in self.runs],
             "extra_runs": [],
+            "restarted_runs": list(self.restarts),
             "wall_time_s": self.wall_time_s,
             "duration": self.settings.duration,
         }
@@ -241,13 +245,28 @@ def find_wall_onset(
     runs: list[RunOutcome] = []
     as_run: list[AsRunPrediction | None] = []
 
+    restarts: list[dict[str, str]] = []
+
+    def started(run_settings: RunSettings, delay: float, suffix: str = "") -> RunOutcome:
+        """One run, started again once (in a new folder, the event kept) if it fails to run.
+
+        A failure to run is a start-up or set-point failure, or a node that exits.
+        """
+        for attempt in range(2):
+            folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns{suffix}"
+            try:
+                return run_at_delay(run_settings, delay, folder)
+            except (RuntimeError, TimeoutError) as exc:
+                if attempt:
+                    raise
+                restarts.append({"folder": str(folder), "error": str(exc)})
+        raise AssertionError("unreachable")
+
     def one(delay: float) -> RunOutcome:
-        folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns"
-        out = run_at_delay(settings, delay, folder)
+        out = started(settings, delay)
         if not out.fit.accepted:
             # A rejected fit stays in the record with σ = NaN: the regression skips it.
-            folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns_x2"
-            out = run_at_delay(settings.longer(2.0), delay, folder)
+            out = started(settings.longer(2.0), delay, "_x2")
         runs.append(out)
         measured = out.as_run is not None and out.as_run.total is not None
         as_run.append(
@@ -288,4 +307,6 @@ def find_wall_onset(
         resolution=None,
         achieved=True,
     )
-    return WallOnsetResult(settings, prediction, crossing, runs, as_run, time.monotonic() - t0)
+    return WallOnsetResult(
+        settings, prediction, crossing, runs, as_run, time.monotonic() - t0, restarts
+    )
