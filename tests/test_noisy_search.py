@@ -319,6 +319,7 @@ def _ok(taus):
         ({"spread_factor": 0.0}, "spread_factor"),
         ({"window_factor": 0.5}, "window_factor"),
         ({"bounds": (0.05, 0.06)}, "outside bounds"),
+        ({"min_window": -1e-3}, "min_window"),
         ({"bounds": (0.06, 0.05)}, "low < high"),
     ],
 )
@@ -397,6 +398,17 @@ def test_the_root_is_in_the_delay_the_runs_had(achieved):
     # The latency spread is in the abscissae, not in the scatter: s_extra stays far below
     # the 0.028 1/s it would add to σ.
     assert np.median([r.s_extra for r in achieved]) < 0.01
+
+
+def test_min_window_keeps_the_runs_the_latency_spread_out():
+    rng = np.random.default_rng(4)
+    kwargs = {"budget_runs": 60, "target_halfwidth": 0.1e-3, "initial_span": SPAN}
+    narrow = find_noisy_crossing(achieved_runs(rng), TAU, achieved=True, **kwargs)
+    wide = find_noisy_crossing(achieved_runs(rng), TAU, achieved=True, min_window=1e-3, **kwargs)
+    # Design spread d ≈ 0.02/140 s, clamped at 0.05·SPAN = 0.1 ms: a window of 3d = 0.3 ms,
+    # narrower than the runs' latency spread (0.2 ms each way); the floor holds it at 1 ms.
+    assert narrow.window < 1e-3 <= wide.window
+    assert wide.runs_total < narrow.runs_total
 
 
 def test_an_unmeasured_delay_is_kept_but_not_fitted():

@@ -240,6 +240,7 @@ def find_noisy_crossing(
     bounds: tuple[float, float] = (0.0, math.inf),
     resolution: float | None = 1e-9,
     achieved: bool = False,
+    min_window: float = 0.0,
 ) -> NoisyCrossing:
     """Locate τ where a noisy σ(τ) crosses zero, to a confidence interval (see the module doc).
 
@@ -274,6 +275,10 @@ def find_noisy_crossing(
         Delays outside this interval are never evaluated, s.
     resolution : float or None
         Delays are evaluated on this grid, s (1 ns: the loop's own resolution).
+    min_window : float
+        The window is never narrower than this, s (unless a kink halves it): with
+        ``achieved`` the runs land about their requested delays with a spread of their own,
+        and a window of a few design spreads would leave most of them out.
     achieved : bool
         The delay a run really had is measured, and differs from the one asked for (in wall
         mode, by the middleware's latency): ``evaluate`` returns it first in each row, and σ
@@ -290,7 +295,7 @@ def find_noisy_crossing(
     """
     _check_arguments(
         guess, budget_runs, target_halfwidth, batch, initial_span, confidence, min_runs,
-        spread_factor, window_factor, bounds,
+        spread_factor, window_factor, bounds, min_window,
     )  # fmt: skip
     lo_bound, hi_bound = bounds
     points: list[Evaluation] = []
@@ -321,7 +326,7 @@ def find_noisy_crossing(
             else:
                 points.append((t, *values))  # type: ignore[arg-type]
 
-    fit = _Fitter(confidence, initial_span, spread_factor, window_factor)
+    fit = _Fitter(confidence, initial_span, spread_factor, window_factor, min_window)
     run(np.linspace(guess - initial_span, guess + initial_span, max(batch, 2))[:budget_runs])
     explore = initial_span
     while True:
@@ -422,6 +427,7 @@ def _check_arguments(
     spread_factor: float,
     window_factor: float,
     bounds: tuple[float, float],
+    min_window: float = 0.0,
 ) -> None:
     def bad(reason: str) -> None:
         raise NoisySearchInputError(reason)
@@ -446,6 +452,8 @@ def _check_arguments(
     if not (math.isfinite(window_factor) and window_factor >= 1):
         bad(f"window_factor must be finite and ≥ 1 (the window holds the design), "
             f"got {window_factor!r}")  # fmt: skip
+    if not (math.isfinite(min_window) and min_window >= 0):
+        bad(f"min_window must be a finite number of s ≥ 0, got {min_window!r}")
     lo, hi = bounds
     if not lo < hi:
         bad(f"bounds must be (low, high) with low < high, got {bounds!r}")
@@ -573,6 +581,7 @@ class _Fitter:
     span: float  # initial_span, s
     spread_factor: float
     window_factor: float
+    min_window: float = 0.0  # s
 
     def spread(self, line: _Line, se2: np.ndarray) -> tuple[float, float]:
         """Design spread d (s) and per-run noise s_r (1/s), from the runs fitted."""
@@ -602,7 +611,7 @@ class _Fitter:
         for _ in range(12):  # the selection settles in two or three rounds
             if line is None or not _root_interval(line)[2]:
                 break
-            w = min(self.window_factor * self.spread(line, se2[used])[0], cap)
+            w = min(max(self.window_factor * self.spread(line, se2[used])[0], self.min_window), cap)
             inside = ok[np.abs(tau[ok] - _root(line)) <= w]
             if inside.size < MIN_RUNS:
                 break

@@ -21,10 +21,11 @@ fit's standard error, right for noise on the signal (:mod:`ncs_testbed.experimen
 does not measure what perturbs a wall run, so it is no weight. Runs with σ_se ≥ 1 1/s missed
 it by 0.01–8 1/s: failed fits, kept in the record but not fitted. So the search gets no
 per-run se, and estimates the scatter from the runs themselves (its residual variance), with
-Student's t. With that, ``_MIN_RUNS`` = 20 runs in the window before a width stop: in 200
-simulated searches of this kind (scatter 0.008 1/s, latency spread 0.12 ms, se unrelated to
-the error, one run in ten a failed fit) the interval covered the root in 95.5 % (96.5 % with
-30, 92.5 % with 12), after 28 runs at the median.
+Student's t. With that, ``_MIN_RUNS`` = 20 runs in the window before a width stop and a
+window of at least ``_MIN_WINDOW``: in 200 simulated searches of this kind (scatter 0.008 1/s,
+latency spread 0.12–0.2 ms with Student-t(3) tails, se unrelated to the error, one run in ten
+a failed fit) the interval covered the root in 93.5–96.5 % after 24 runs at the median (with
+a window of a few design spreads only: 94–96 % after 30–36 runs; with 12 runs: 92.5 %).
 
 A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
 run is configured for the loop delay the search asks for, less the mean extra latency so far.
@@ -59,6 +60,12 @@ _INITIAL_SPAN = 0.03
 _FAILED_FIT_SE = 1.0
 # Runs in the window before the search may stop on the width (module docstring).
 _MIN_RUNS = 20
+# Narrowest window about the root, as a fraction of τ*_h. The runs land about the loop delay
+# asked for with the spread of their latency (0.1–0.3 ms here), so a window of a few design
+# spreads (0.07 ms at the least) would leave most of them out. Over ±w the curvature of σ(τ)
+# (σ''/2 ≈ −2300 1/s³, test_noisy_search) moves the root by about |σ''/2|·w²/(3β): 0.005 ms
+# at w = 2 % of τ*_h (0.93 ms), a tenth of the half-widths measured.
+_MIN_WINDOW = 0.02
 
 
 @dataclass
@@ -304,6 +311,7 @@ def find_wall_onset(
         confidence=confidence,
         bounds=(0.5 * tau_h, 1.5 * tau_h),
         min_runs=_MIN_RUNS,
+        min_window=_MIN_WINDOW * tau_h,
         resolution=None,
         achieved=True,
     )
