@@ -33,23 +33,50 @@ from ncs_testbed.ros.netns import namespace_pair
 EXE = str(Path(sys.executable).parent / "ncs-testbed")
 
 
+def _nodes_in(namespace: str) -> set[str]:
+    """Names of the loop's node executables running in a network namespace now."""
+    done = subprocess.run(
+        ["ip", "netns", "pids", namespace], capture_output=True, text=True, check=False
+    )
+    names = set()
+    for pid in done.stdout.split():
+        try:
+            argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        names |= {Path(a.decode()).name for a in argv if a} & NODES
+    return names
+
+
+NODES = {"dc_motor_sim", "pi_controller", "delay_relay", "recorder"}
+
+
 def one_onset(kp: float, ki: float, out: Path, budget: int, pair=None) -> dict:
     """One wall-mode onset's JSON (and its wall time, s, under ``bench_wall_s``).
 
-    With a namespace ``pair`` the motor runs in its first namespace, the rest in its second.
+    With a namespace ``pair`` the motor runs in its first namespace, the rest in its second;
+    which nodes were seen in each, polled every 2 s, is under ``bench_nodes_seen``.
     """
     t0 = time.monotonic()
     where = [] if pair is None else pair.exec_prefix(pair.b)
     hosts = [] if pair is None else ["--motor-netns", pair.a]
-    done = subprocess.run(
+    proc = subprocess.Popen(
         [*where, EXE, "onset", "--time-mode", "wall", "--kp", str(kp), "--ki", str(ki),
          "--max-runs", str(budget), "--json", "--out", str(out), *hosts],
-        capture_output=True, text=True, check=False,
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
+    seen: dict[str, set[str]] = {} if pair is None else {pair.a: set(), pair.b: set()}
+    while proc.poll() is None:
+        for ns in seen:
+            seen[ns] |= _nodes_in(ns)
+        time.sleep(2.0)
+    stdout, stderr = proc.communicate()
+    done = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
     if done.returncode != 0:
         raise RuntimeError(f"onset failed: {done.stderr.strip()}")
     d = json.loads(done.stdout)
     d["bench_wall_s"] = time.monotonic() - t0
+    d["bench_nodes_seen"] = {ns: sorted(names) for ns, names in seen.items()}
     return d
 
 
@@ -102,6 +129,8 @@ def onsets(kp: float, ki: float, repeats: int, budget: int, root: Path, hosts) -
             f"{d['wall_time_s']:>7.1f} {d['latency_extra_s'] * 1e3:>10.3f}",
             flush=True,
         )
+        if hosts is not None:
+            print(f"   nodes seen per namespace: {d['bench_nodes_seen']}", flush=True)
     print(
         f"  τ*_h = {d['tau_star_sampled'] * 1e3:.3f} ms; half-width ≤ 1 % within 300 s: "
         f"{met_width} of {repeats}; prediction inside: {inside} of {repeats}\n"
