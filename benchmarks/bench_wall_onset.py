@@ -60,18 +60,21 @@ def one_onset(kp: float, ki: float, out: Path, budget: int, pair=None) -> dict:
     t0 = time.monotonic()
     where = [] if pair is None else pair.exec_prefix(pair.b)
     hosts = [] if pair is None else ["--motor-netns", pair.a]
-    proc = subprocess.Popen(
-        [*where, EXE, "onset", "--time-mode", "wall", "--kp", str(kp), "--ki", str(ki),
-         "--max-runs", str(budget), "--json", "--out", str(out), *hosts],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
     seen: dict[str, set[str]] = {} if pair is None else {pair.a: set(), pair.b: set()}
-    while proc.poll() is None:
-        for ns in seen:
-            seen[ns] |= _nodes_in(ns)
-        time.sleep(2.0)
-    stdout, stderr = proc.communicate()
-    done = subprocess.CompletedProcess(proc.args, proc.returncode, stdout, stderr)
+    # Files, not pipes: a pipe nobody reads while polling fills up and blocks the onset.
+    with tempfile.TemporaryFile("w+") as stdout, tempfile.TemporaryFile("w+") as stderr:
+        proc = subprocess.Popen(
+            [*where, EXE, "onset", "--time-mode", "wall", "--kp", str(kp), "--ki", str(ki),
+             "--max-runs", str(budget), "--json", "--out", str(out), *hosts],
+            stdout=stdout, stderr=stderr, text=True,
+        )  # fmt: skip
+        while proc.poll() is None:
+            for ns in seen:
+                seen[ns] |= _nodes_in(ns)
+            time.sleep(2.0)
+        stdout.seek(0)
+        stderr.seek(0)
+        done = subprocess.CompletedProcess(proc.args, proc.returncode, stdout.read(), stderr.read())
     if done.returncode != 0:
         raise RuntimeError(f"onset failed: {done.stderr.strip()}")
     d = json.loads(done.stdout)
