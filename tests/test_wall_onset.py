@@ -135,6 +135,26 @@ def test_runs_are_weighted_equally_and_failed_fits_left_out(monkeypatch, tmp_pat
     assert len(c.runs_used) >= 20
 
 
+def test_a_rejected_fit_is_kept_and_not_run_again(monkeypatch, tmp_path):
+    base = _fake_run(TAU_H + 0.1e-3, np.random.default_rng(9))
+    calls = iter(range(10_000))
+
+    def run(settings, delay, folder):
+        out = base(settings, delay, folder)
+        if next(calls) == 4:
+            out.fit = replace(out.fit, accepted=False, sigma=math.nan, sigma_se=math.nan)
+        return out
+
+    monkeypatch.setattr(wall_onset, "run_at_delay", run)
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
+    result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=8, target=0.01)
+    # One run per evaluation, the rejected one included (evaluation 3 is run 4), not fitted.
+    assert len(result.runs) == 8
+    assert not result.runs[4].fit.accepted
+    assert math.isnan(result.crossing.evaluations[3][1])
+    assert 3 not in result.crossing.runs_used
+
+
 def test_a_run_that_fails_to_run_is_started_again_once(monkeypatch, tmp_path):
     base = _fake_run(TAU_H + 0.1e-3, np.random.default_rng(5))
     calls = iter(range(10_000))

@@ -254,15 +254,15 @@ def find_wall_onset(
 
     restarts: list[dict[str, str]] = []
 
-    def started(run_settings: RunSettings, delay: float, suffix: str = "") -> RunOutcome:
+    def started(delay: float) -> RunOutcome:
         """One run, started again once (in a new folder, the event kept) if it fails to run.
 
         A failure to run is a start-up or set-point failure, or a node that exits.
         """
         for attempt in range(2):
-            folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns{suffix}"
+            folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns"
             try:
-                return run_at_delay(run_settings, delay, folder)
+                return run_at_delay(settings, delay, folder)
             except (RuntimeError, TimeoutError) as exc:
                 if attempt:
                     raise
@@ -270,10 +270,10 @@ def find_wall_onset(
         raise AssertionError("unreachable")
 
     def one(delay: float) -> RunOutcome:
-        out = started(settings, delay)
-        if not out.fit.accepted:
-            # A rejected fit stays in the record with σ = NaN: the regression skips it.
-            out = started(settings.longer(2.0), delay, "_x2")
+        # A rejected fit is not run again: it stays in the record with σ = NaN, the regression
+        # skips it and the search places its next run. (A rerun twice as long, as in lockstep,
+        # cost 14 s each, six times in one onset, for a run no better than the next one.)
+        out = started(delay)
         runs.append(out)
         measured = out.as_run is not None and out.as_run.total is not None
         as_run.append(
