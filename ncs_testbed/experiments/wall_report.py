@@ -120,32 +120,52 @@ def _start(run: object) -> int | None:
 
 
 def _sigma_figure(result: WallOnsetResult, path: Path) -> Path:
+    """σ of every run against its loop delay: all runs, and a zoom on the window fitted."""
+    c = result.crossing
+    fig = Figure(figsize=(11.0, 4.6), dpi=_DPI, layout="constrained")
+    whole, zoom = fig.subplots(1, 2)
+    ev = np.array([e[:2] for e in c.evaluations], dtype=float)
+    used = np.array([i in set(c.runs_used) for i in range(len(ev))], dtype=bool)
+    for ax in (whole, zoom):
+        _sigma_panel(ax, result, ev, used)
+    whole.set_title("every run", fontsize=10)
+    whole.legend(fontsize=7, loc="upper left")
+    fitted = ev[used] if used.any() else ev
+    if fitted.size and c.bounded:
+        # The window the line was fitted over, and the runs in it.
+        lo, hi = fitted[:, 0].min(), fitted[:, 0].max()
+        pad = 0.1 * (hi - lo) or 1e-5
+        zoom.set_xlim((lo - pad) * 1e3, (hi + pad) * 1e3)
+        y = fitted[np.isfinite(fitted[:, 1]), 1]
+        if y.size:
+            ypad = 0.1 * (y.max() - y.min()) or 0.01
+            zoom.set_ylim(y.min() - ypad, y.max() + ypad)
+    zoom.set_title("the runs fitted", fontsize=10)
+    fig.suptitle("Wall-mode onset: σ of every run against the loop delay it had", fontsize=11)
+    fig.savefig(path)
+    return path
+
+
+def _sigma_panel(ax, result: WallOnsetResult, ev: np.ndarray, used: np.ndarray) -> None:
+    """One panel: the runs (no error bars: the fit weights them equally), line, band, marks."""
     c = result.crossing
     ms = 1e3
-    fig = Figure(figsize=(7.5, 4.6), dpi=_DPI, layout="constrained")
-    ax = fig.subplots()
-    used = set(c.runs_used)
-    ev = np.array([e[:3] for e in c.evaluations], dtype=float)
     if ev.size:
-        # The error bars are each fit's own standard error (evaluation i is run i + 1); the
-        # regression weights the runs equally (wall_onset's module docstring).
-        ev[:, 2] = [r.fit.sigma_se for r in result.runs[1 : len(ev) + 1]]
-        inside = np.array([i in used for i in range(len(ev))])
-        ax.errorbar(ev[inside, 0] * ms, ev[inside, 1], yerr=1.96 * ev[inside, 2], fmt="o",
-                    ms=4, color="C0", label="runs fitted (±1.96 se of each fit)")  # fmt: skip
-        if (~inside).any():
-            ax.errorbar(ev[~inside, 0] * ms, ev[~inside, 1], yerr=1.96 * ev[~inside, 2],
-                        fmt="o", ms=4, color="0.6", label="runs outside the window")  # fmt: skip
-        span = np.linspace(ev[:, 0].min(), ev[:, 0].max(), 200)
+        ax.plot(ev[used, 0] * ms, ev[used, 1], "o", ms=4, color="C0", label="runs fitted")
+        if (~used).any():
+            ax.plot(ev[~used, 0] * ms, ev[~used, 1], "o", ms=4, color="0.6",
+                    label="runs outside the window")  # fmt: skip
+        finite = ev[np.isfinite(ev[:, 0])]
+        span = np.linspace(finite[:, 0].min(), finite[:, 0].max(), 400)
         lo, hi = confidence_band(c, span)
-        fit = c.intercept + c.slope * (span - c.line_center)
-        ax.plot(span * ms, fit, color="C1", label="regression")
+        ax.plot(span * ms, c.intercept + c.slope * (span - c.line_center), color="C1",
+                label="regression")  # fmt: skip
         ax.fill_between(span * ms, lo, hi, color="C1", alpha=0.2, label=f"{c.confidence:.0%} band")
-        # Scaled to the σ values: one poorly fitted run's error bar must not flatten the rest.
-        finite = ev[np.isfinite(ev[:, 1]) & np.isfinite(ev[:, 2])]
-        if finite.size:
-            pad = max(0.1, 2.0 * float(np.median(finite[:, 2])))
-            ax.set_ylim(finite[:, 1].min() - pad, finite[:, 1].max() + pad)
+        sigma = finite[np.isfinite(finite[:, 1]), 1]  # a failed fit's σ is NaN here
+        if sigma.size:
+            # Scaled to the runs, not to the band's far ends.
+            pad = 0.1 * float(np.ptp(sigma)) or 0.01
+            ax.set_ylim(sigma.min() - pad, sigma.max() + pad)
     if c.bounded:
         ax.axvspan(c.ci_low * ms, c.ci_high * ms, color="C2", alpha=0.15,
                    label=f"τ_loop {c.confidence:.0%} interval")  # fmt: skip
@@ -158,11 +178,7 @@ def _sigma_figure(result: WallOnsetResult, path: Path) -> Path:
     ax.axhline(0.0, color="k", lw=0.6)
     ax.set_xlabel("loop delay: configured total + measured extra latency (ms)")
     ax.set_ylabel("growth rate σ (1/s)")
-    ax.set_title("Wall-mode onset: σ of every run against the delay it had")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, loc="upper left")
-    fig.savefig(path)
-    return path
 
 
 def _latency_figure(hops: dict[str, np.ndarray], path: Path) -> Path:
