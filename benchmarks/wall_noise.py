@@ -62,6 +62,7 @@ from ncs_testbed.experiments.runner import (
     clipped_samples,
     run_at_delay,
     split_delay_ns,
+    watch_wall_run,
 )
 from ncs_testbed.recording.arrays import load
 from ncs_testbed.spec import LoopSpec
@@ -137,18 +138,7 @@ def _wall_run_traces(spec: LoopSpec, out_dir: Path):
 
     with running_loop(spec, out_dir) as loop:
         mon = loop.monitor
-        if not mon.spin_until(
-            lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None, 30.0
-        ):
-            raise RuntimeError(f"the loop did not start within 30 s; logs in {out_dir}")
-        start = mon.step_setpoint(spec.setpoint)
-        loop.watch_from_now()
-        deadline = time.monotonic() + spec.duration
-        while (left := deadline - time.monotonic()) > 0:
-            mon.spin_for(min(left, 0.2))
-            if (failed := loop.group.failed()) is not None:
-                raise RuntimeError(f"{failed.name} exited during the run: {failed.log_tail()}")
-            loop.check_alive()
+        start = watch_wall_run(loop)
         # One more diagnostics round, so that the motor's command age covers the whole run.
         mon.spin_for(2 * spec.diagnostics_period + 0.1)
         age = mon.diagnostics.get(MOTOR, {}).get("command_age_median_s")

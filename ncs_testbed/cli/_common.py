@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from typing import Any
 
 from dc_motor_sim.presets import MOTOR_PRESETS, get_motor
@@ -14,7 +15,13 @@ from ncs_testbed.jsonable import finite_or_none
 from ncs_testbed.margins.characteristic import loop_equation, paper_equation
 from ncs_testbed.margins.quasipoly import QuasiPolynomial
 
-__all__ = ["add_deprecated_alias", "add_loop_options", "emit_json", "equation_from_args"]
+__all__ = [
+    "add_deprecated_alias",
+    "add_loop_options",
+    "emit_json",
+    "emit_result",
+    "equation_from_args",
+]
 
 
 def add_deprecated_alias(
@@ -128,3 +135,14 @@ def emit_json(obj: Any) -> None:
     """Print one JSON document; infinities and NaN become null."""
     json.dump(finite_or_none(obj), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
+
+
+def emit_result(
+    d: dict[str, Any], files: dict[str, Any], as_json: bool, text: Callable[[], str]
+) -> None:
+    """Print a result: ``d`` with the ``files`` written, as JSON or as ``text()``."""
+    d["files"] = {k: str(v) for k, v in files.items()}
+    if as_json:
+        emit_json(d)
+    else:
+        print(text())

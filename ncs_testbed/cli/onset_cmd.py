@@ -9,7 +9,7 @@ from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
-from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli._common import emit_result
 from ncs_testbed.cli.onset_structure import add_onset_options, run_structure_onset
 from ncs_testbed.cli.run import default_priority
 from ncs_testbed.cli.structure_options import add_structure_options
@@ -164,11 +164,7 @@ def run(args: argparse.Namespace) -> int:
         return 1
     files = write_onset_report(result, out) if not args.no_figures else {}
     d = result.as_dict()
-    d["files"] = {k: str(v) for k, v in files.items()}
-    if args.json:
-        emit_json(d)
-    else:
-        print(_as_text(d, out))
+    emit_result(d, files, args.json, lambda: _as_text(d, out))
     return 0
 
 
@@ -186,11 +182,7 @@ def _run_wall(args: argparse.Namespace, settings: RunSettings, out: Path) -> int
         return 1
     files = write_wall_report(result, out, figures=not args.no_figures)
     d = result.as_dict()
-    d["files"] = {k: str(v) for k, v in files.items()}
-    if args.json:
-        emit_json(d)
-    else:
-        print(wall_text(d, out))
+    emit_result(d, files, args.json, lambda: wall_text(d, out))
     return 0
 
 

@@ -15,7 +15,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
-from ncs_testbed.cli._common import emit_json
+from ncs_testbed.cli._common import emit_result
 from ncs_testbed.cli.margin_structure import structure_layout_from_args
 from ncs_testbed.cli.structure_options import preset_name
 from ncs_testbed.cli.values import bounded
@@ -97,11 +97,7 @@ def run_structure_onset(args: argparse.Namespace) -> int:
     if loops is not None:
         d["process_starts"] = loops.starts
         d["loop_events"] = loops.events
-    d["files"] = {k: str(v) for k, v in files.items()}
-    if args.json:
-        emit_json(d)
-    else:
-        print(summary_text(d, out))
+    emit_result(d, files, args.json, lambda: summary_text(d, out))
     return 0
 
 

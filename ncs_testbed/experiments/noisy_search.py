@@ -427,7 +427,7 @@ def _check_arguments(
     spread_factor: float,
     window_factor: float,
     bounds: tuple[float, float],
-    min_window: float = 0.0,
+    min_window: float,
 ) -> None:
     def bad(reason: str) -> None:
         raise NoisySearchInputError(reason)

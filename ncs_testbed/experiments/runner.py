@@ -44,6 +44,7 @@ __all__ = [
     "clipped_samples",
     "run_at_delay",
     "split_delay_ns",
+    "watch_wall_run",
 ]
 
 JITTER_MODELS = ("constant", "uniform", "normal")
@@ -275,8 +276,48 @@ def _speed_trace(
     return t, y, clipped, age
 
 
+def watch_wall_run(loop: Any) -> int:
+    """In a started wall-mode loop: step the set-point once it runs, watch it ``duration`` s.
+
+    Parameters
+    ----------
+    loop : ncs_testbed.ros.launcher.RunningLoop
+        The loop, just started.
+
+    Returns
+    -------
+    int
+        The wall time of the step, ns.
+
+    Raises
+    ------
+    RuntimeError
+        If the loop does not start within 30 s, a node exits, or one stops responding
+        (NotRespondingError).
+    """
+    spec, mon, out_dir = loop.spec, loop.monitor, loop.out_dir
+    if not mon.spin_until(
+        lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None, 30.0
+    ):
+        raise RuntimeError(f"the loop did not start within 30 s; logs in {out_dir}")
+    if (failed := loop.group.failed()) is not None:
+        raise RuntimeError(f"{failed.name} exited: {failed.log_tail()}")
+    if spec.record:
+        # The step must be in the recording too (the recorder subscribes as topics appear).
+        mon.wait_for_recorder(30.0)
+    start = mon.step_setpoint(spec.setpoint)
+    loop.watch_from_now()
+    deadline = time.monotonic() + spec.duration
+    while (left := deadline - time.monotonic()) > 0:
+        mon.spin_for(min(left, 0.2))
+        if (failed := loop.group.failed()) is not None:
+            raise RuntimeError(f"{failed.name} exited during the run: {failed.log_tail()}")
+        loop.check_alive()  # NotRespondingError, a RuntimeError, names the silent node
+    return start
+
+
 def _run_wall(spec: LoopSpec, out_dir: Path, motor_netns: str | None = None) -> int:
-    """A wall-clock run: step the set-point once the loop runs, record for ``duration`` s.
+    """A wall-clock run, recorded (:func:`watch_wall_run`); returns the step's time, ns.
 
     With ``motor_netns`` the motor runs in that network namespace, and discovery goes over
     the subnet instead of localhost.
@@ -285,24 +326,7 @@ def _run_wall(spec: LoopSpec, out_dir: Path, motor_netns: str | None = None) -> 
 
     prefixes = None if motor_netns is None else {"dc_motor_sim": netns_prefix(motor_netns)}
     with running_loop(spec, out_dir, prefixes=prefixes, localhost_only=motor_netns is None) as loop:
-        mon = loop.monitor
-        if not mon.spin_until(
-            lambda: len(mon.traces["command"]) > 0 or loop.group.failed() is not None, 30.0
-        ):
-            raise RuntimeError(f"the loop did not start within 30 s; logs in {out_dir}")
-        if (failed := loop.group.failed()) is not None:
-            raise RuntimeError(f"{failed.name} exited: {failed.log_tail()}")
-        # The step must be in the recording too (the recorder subscribes as topics appear).
-        mon.wait_for_recorder(30.0)
-        start = mon.step_setpoint(spec.setpoint)
-        loop.watch_from_now()
-        deadline = time.monotonic() + spec.duration
-        while (left := deadline - time.monotonic()) > 0:
-            mon.spin_for(min(left, 0.2))
-            if (failed := loop.group.failed()) is not None:
-                raise RuntimeError(f"{failed.name} exited during the run: {failed.log_tail()}")
-            loop.check_alive()  # NotRespondingError, a RuntimeError, names the silent node
-    return start
+        return watch_wall_run(loop)
 
 
 def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOutcome:

@@ -259,15 +259,16 @@ def find_wall_onset(
 
         A failure to run is a start-up or set-point failure, or a node that exits.
         """
-        for attempt in range(2):
-            folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns"
-            try:
-                return run_at_delay(settings, delay, folder)
-            except (RuntimeError, TimeoutError) as exc:
-                if attempt:
-                    raise
-                restarts.append({"folder": str(folder), "error": str(exc)})
-        raise AssertionError("unreachable")
+
+        def folder() -> Path:
+            return out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns"
+
+        first = folder()
+        try:
+            return run_at_delay(settings, delay, first)
+        except (RuntimeError, TimeoutError) as exc:
+            restarts.append({"folder": str(first), "error": str(exc)})
+        return run_at_delay(settings, delay, folder())
 
     def one(delay: float) -> RunOutcome:
         # A rejected fit is not run again: it stays in the record with σ = NaN, the regression
