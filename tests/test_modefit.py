@@ -128,6 +128,23 @@ def test_fit_is_fast_on_20000_samples():
     assert min(spent) < 0.5
 
 
+def test_a_weak_pole_beside_the_mode_is_not_taken_for_it():
+    # A wall run's fit placed a pole beside the loop's mode with about 1 % of its rms and a
+    # larger σ. Here it grows from 5e-4 to 1.5e-2 over the 3 s record (under 2 % of the mode's
+    # rms): the loop's own mode is the dominant one. Noise-free, so exact to 1e-6 (module
+    # docstring); a second mode with a tenth or more of the rms still wins on σ (below).
+    t = times(3.0)
+    band = (0.6 * W, 1.5 * W)
+    y = OFFSET + mode(t, -0.47) + mode(t, 1.1, omega=1.07 * W, amp=5e-4)
+    fit = fit_dominant_mode(t, y, omega_band=band)
+    assert fit.accepted, fit.reason
+    assert abs(fit.sigma + 0.47) <= 1e-6
+    assert fit.omega == pytest.approx(W, rel=1e-6)
+    strong = OFFSET + mode(t, -0.47) + mode(t, 0.2, omega=1.07 * W, amp=0.3)
+    fit = fit_dominant_mode(t, strong, omega_band=band)
+    assert abs(fit.sigma - 0.2) <= 1e-6
+
+
 def test_omega_band_selects_the_mode():
     t = times(6.0)
     y = OFFSET + mode(t, 0.01) + mode(t, 0.2, omega=60.0, amp=0.5)

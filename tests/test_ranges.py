@@ -283,10 +283,11 @@ def _loop(tau_ns: int, seconds: float, v_max: float) -> tuple[np.ndarray, np.nda
 
 def test_the_mode_fit_of_a_clipped_run_ends_where_the_clipping_starts():
     # 4 % above τ*_h the oscillation of Kp = 0.9 reaches the rated 24 V at about 2.6 s, inside
-    # the 1–3 s fit window of the onset search. Fitted across the clipping, σ comes out about
-    # 20 times too large (a limit cycle is no mode); cut where the clipping starts, it is the
-    # unclipped loop's σ. Noise-free records resolve σ to about 1e-6 1/s (tests/test_modefit),
-    # and both fits see the same samples before the cut, so 1e-4 relative is a wide margin.
+    # the 1–3 s fit window of the onset search. Fitted across the clipping, σ is off by about
+    # 2 % (a limit cycle is no mode; 0.388 against 0.381 1/s); cut where the clipping starts,
+    # it is the unclipped loop's σ. Noise-free records resolve σ to about 1e-6 1/s
+    # (tests/test_modefit), and both fits see the same samples before the cut, so 1e-4 relative
+    # is a wide margin.
     margin = sampled_delay_margin(get_motor("ayasun"), 0.9, 1.0, h=1e-3, integrator="backward")
     tau_ns = round(1.04 * margin.tau_star_sampled * 1e9)
     band = (0.6 * margin.omega, 1.5 * margin.omega)
@@ -303,4 +304,4 @@ def test_the_mode_fit_of_a_clipped_run_ends_where_the_clipping_starts():
     assert reference.sigma > 0.3
     assert cut.sigma == pytest.approx(reference.sigma, rel=1e-4)
     assert cut.t_end < 2.7  # the window ends at the first clipped sample (2.63 s)
-    assert abs(uncut.sigma - reference.sigma) > reference.sigma  # what the cut prevents
+    assert abs(uncut.sigma - reference.sigma) > 0.01 * reference.sigma  # what the cut prevents

@@ -23,6 +23,7 @@ from ncs_testbed.experiments import wall_onset
 from ncs_testbed.experiments.modefit import ModeFit
 from ncs_testbed.experiments.onset import OnsetError, predictions
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings
+from ncs_testbed.experiments.timing_replay import TimingReplay
 
 SETTINGS = RunSettings(kp=0.3, ki=1.0, motor="ayasun", rate_hz=1000.0, time_mode="wall")
 TAU_H = predictions(SETTINGS)["tau_star_sampled"]
@@ -51,6 +52,25 @@ def _predict(motor, kp, ki, integrator, as_run):
     )  # fmt: skip
 
 
+# The recorded timing replayed through the model (timing_replay): here σ_ideal is the truth's
+# line, and the recorded timing lowers σ by TIMING_EFFECT, which moves the onset by
+# −TIMING_EFFECT/β, +0.1 ms at the true slope: the truth's offset from τ*_h.
+TIMING_EFFECT = -0.014  # 1/s
+
+
+def _fake_replay():
+    def replay(mcap, start_ns, loop_delay_s, **loop):
+        ideal = SLOPE * (loop_delay_s - TAU_H)
+        return TimingReplay(ideal + TIMING_EFFECT, ideal, 1e-3, loop_delay_s, 0)
+
+    return replay
+
+
+@pytest.fixture(autouse=True)
+def replayed(monkeypatch):
+    monkeypatch.setattr(wall_onset, "replay_timing", _fake_replay())
+
+
 @pytest.fixture
 def synthetic(monkeypatch):
     truth = TAU_H + 0.1e-3  # the loop delay at which σ crosses zero
@@ -75,9 +95,20 @@ def test_pilot_search_and_result(synthetic, tmp_path):
     assert abs(c.root - synthetic) <= 1.5 * c.halfwidth
     used = [result.runs[i + 1].as_run.extra for i in c.runs_used]
     assert result.latency == pytest.approx(statistics.fmean(used), rel=1e-12)
-    assert result.predicted_loop == TAU_H
-    assert result.predicted_as_run == pytest.approx(TAU_H - result.latency, abs=1e-15)
-    assert result.prediction_inside == (c.ci_low <= TAU_H <= c.ci_high)
+    # The prediction is τ*_h(h̄) moved by the replayed timing: −mean effect / the line's slope.
+    assert result.predicted_mean_timing == TAU_H
+    assert len(result.replays) == len(c.runs_used)
+    shift, shift_se = result.timing_shift
+    assert shift == pytest.approx(-TIMING_EFFECT / c.slope, rel=1e-12)
+    assert shift_se == pytest.approx(0.0, abs=1e-12)  # the same effect in every run
+    assert result.predicted_loop == pytest.approx(TAU_H + shift, abs=1e-15)
+    assert result.predicted_as_run == pytest.approx(result.predicted_loop - result.latency)
+    assert result.prediction_inside == (c.ci_low <= result.predicted_loop <= c.ci_high)
+    assert result.mean_timing_inside == (c.ci_low <= TAU_H <= c.ci_high)
+    # What the model on the timing leaves out: the runs' own noise about it, NOISE/β/√n.
+    residual, residual_se = result.model_residual_shift
+    assert abs(residual) <= 4 * residual_se
+    assert residual_se == pytest.approx(NOISE / c.slope / math.sqrt(len(c.runs_used)), rel=0.5)
     d = result.as_dict()
     assert d["tau_loop_observed_ci"] == [c.ci_low, c.ci_high]
     assert d["relative_halfwidth"] == pytest.approx(c.halfwidth / TAU_H)
@@ -102,7 +133,7 @@ def test_runs_are_configured_for_the_latency_so_far(synthetic, tmp_path):
     pilot = runs[0].as_run.extra
     assert runs[1].delay == pytest.approx(0.97 * TAU_H - pilot, abs=1e-15)
     assert runs[2].delay == pytest.approx(1.03 * TAU_H - pilot, abs=1e-15)
-    # Later runs are configured with the mean latency of all the runs before them.
+    # Later runs are configured with the median latency of all the runs before them.
     x = [e[0] for e in result.crossing.evaluations]
     assert x[0] == pytest.approx(runs[1].delay + runs[1].as_run.extra, abs=1e-15)
     assert len(x) == len(runs) - 1 == 7

@@ -203,7 +203,10 @@ def wall_text(d: dict, out: Path) -> str:
     c = d["crossing"]
     half = d["tau_loop_halfwidth"]
     inside = "inside" if d["prediction_inside"] else "OUTSIDE"
-    left = ", ".join(f"{k} {v * 1e3:+.4f} ms" for k, v in d["left_out"].items())
+    left = ", ".join(
+        f"{k} {v * 1e3:+.4f} ms (± {d['left_out_se'][k] * 1e3:.4f})"
+        for k, v in d["left_out"].items()
+    )
     return "\n".join(
         [
             f"Onset of the loop Kp = {d['kp']:g}, Ki = {d['ki']:g} ({d['motor']}), wall, "
@@ -212,12 +215,13 @@ def wall_text(d: dict, out: Path) -> str:
             f"{ms(d['tau_loop_observed'])} ± {ms(half) if bounded_ else '∞'} ({level}: "
             f"{loop_interval}; ± {d['relative_halfwidth'] * 100:.2f} % of τ*_h)",
             f"  prediction for the loop as it ran: τ*_h(h̄ = {ms(d['h_effective_s'])}) = "
-            f"{ms(d['predicted_loop'])}: {inside} the interval",
+            f"{ms(d['predicted_mean_timing'])}, {d['timing_shift_s'] * 1e3:+.4f} ms for its "
+            f"recorded timing (replayed) = {ms(d['predicted_loop'])}: {inside} the interval",
             f"  configured delay at the onset: τ_obs = {ms(d['tau_observed'])} ({level}: "
             f"{cfg_interval}) at a mean extra latency of {ms(d['latency_extra_s'])}; "
-            f"predicted τ*_h(h̄) − latency = {ms(d['predicted_as_run'])}",
+            f"predicted {ms(d['predicted_as_run'])}",
             f"  ω_obs = {d['omega_observed']:.4f} rad/s ({level}: {wlo:.4f} – {whi:.4f})",
-            f"  left out (estimated): {left}",
+            f"  left out (measured): {left}",
             f"  τ*_h = {ms(d['tau_star_sampled'])}   τ* = {ms(d['tau_star'])}",
             f"  {len(d['runs'])} runs ({d['runs_used']} in the regression, stopped by "
             f"{c['stopped_by']}) in {d['wall_time_s']:.1f} s; report: {out / 'report.md'}",

@@ -12,7 +12,8 @@ singular values clear of the noise floor, at most ``max_order``) and the poles a
 eigenvalues of pinv(V[:-1])·V[1:]. The offset (the pole z = 1) is taken out exactly: removing
 the mean of each column of Y annihilates the constant and keeps the shift structure of the rows.
 The amplitudes and c_0 follow by linear least squares; the dominant mode is the oscillatory pair
-(ω > 0) with the largest σ among the modes whose contribution stands clear of the noise.
+(ω > 0) with the largest σ among the modes whose contribution stands clear of the noise and
+is at least a tenth of the strongest oscillation's (``_SHARE``).
 
 Why the matrix pencil: unlike Prony's method it needs no linear prediction and no rooting of a
 high-order polynomial (both very sensitive to noise), and the SVD truncation discards most of
@@ -60,6 +61,14 @@ _MIN_RUN = 3  # a flat run of this many equal samples at an extreme is clipping
 # Forcing order 12 on 40 records of pure white noise, the fitted pairs had rms·√N/σ_n of median
 # 1.7, 99th percentile 5.6, largest 10: a real mode must stand above this multiple.
 _AMP_FACTOR = 10.0
+# Of the modes above the noise, the dominant one is looked for among those carrying at least this
+# fraction of the rms of the strongest oscillation in the band. A wall-clock run is driven by its
+# timing jitter, whose response is not a sum of exponentials over the window, and the pencil
+# places extra poles to follow it: in wall runs of the Kp = 0.6, Ki = 0.8 loop one of them landed
+# in the band beside the loop's mode with 0.1–1.3 % of its rms and a larger σ (its σ_se 10–30
+# 1/s), and would have been taken for the dominant mode. A second mode of the loop that carries
+# a tenth of the strongest one's rms over the window is still found.
+_SHARE = 0.1
 # Lag window of the coloured-noise variance, as a fraction of the record: it must span the noise
 # correlation time (the Bartlett bias is about 2·ℓ/M for a correlation time of ℓ samples) and stay
 # short against the record (the variance estimate has a relative spread of about √(2M/3N), 26 %
@@ -438,6 +447,7 @@ def _judge(
     if not np.any(big):
         i = int(np.flatnonzero(osc)[np.argmax(fit["rms"][osc])])
         return result(i, False, "dominant mode amplitude negligible relative to noise")
+    big &= fit["rms"] >= _SHARE * float(np.max(fit["rms"][big]))
     i = int(np.flatnonzero(big)[np.argmax(s.real[big])])
     cycles = s[i].imag * duration / (2.0 * math.pi)
     if cycles < 1.0:

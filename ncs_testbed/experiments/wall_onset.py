@@ -28,7 +28,7 @@ a failed fit) the interval covered the root in 93.5–96.5 % after 24 runs at th
 a window of a few design spreads only: 94–96 % after 30–36 runs; with 12 runs: 92.5 %).
 
 A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
-run is configured for the loop delay the search asks for, less the mean extra latency so far.
+run is configured for the loop delay the search asks for, less the median extra latency so far.
 The first run is kept in the record and the report, but not in the regression (which places
 its own runs).
 """
@@ -39,7 +39,7 @@ import itertools
 import math
 import statistics
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +48,7 @@ from ncs_testbed.experiments.as_run import AsRunPrediction, predict_as_run
 from ncs_testbed.experiments.noisy_search import NoisyCrossing, find_noisy_crossing
 from ncs_testbed.experiments.onset import OnsetError, predictions
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings, run_at_delay
+from ncs_testbed.experiments.timing_replay import TimingReplay, replay_timing
 
 __all__ = ["WallOnsetResult", "find_wall_onset"]
 
@@ -89,6 +90,9 @@ class WallOnsetResult:
         The search's wall time, s.
     restarts : list of dict
         Runs that failed to run (``folder``, ``error``) and were started again.
+    replays : list of TimingReplay or None
+        For each run in the regression (in ``crossing.runs_used`` order), its recorded timing
+        replayed through the loop's model (:mod:`~ncs_testbed.experiments.timing_replay`).
     """
 
     settings: RunSettings
@@ -98,6 +102,7 @@ class WallOnsetResult:
     as_run: list[AsRunPrediction | None]
     wall_time_s: float
     restarts: list[dict[str, str]] = field(default_factory=list)
+    replays: list[TimingReplay | None] = field(default_factory=list)
 
     def _used(self) -> list[AsRunPrediction]:
         """The as-run predictions of the runs in the regression (all measured runs if none)."""
@@ -121,20 +126,69 @@ class WallOnsetResult:
         return statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else 0.0
 
     @property
-    def predicted_loop(self) -> float:
-        """τ*_h at the runs' mean sample interval, s: the loop delay at which it should go."""
+    def predicted_mean_timing(self) -> float:
+        """τ*_h at the runs' mean sample interval, s: the onset of the loop at mean timing."""
         return self.mean_of("tau_star_h_effective_s")
+
+    def _effects(self, attribute: str) -> list[float]:
+        return [
+            v
+            for r in self.replays
+            if r is not None and math.isfinite(v := float(getattr(r, attribute)))
+        ]
+
+    def _shift(self, values: list[float]) -> tuple[float, float]:
+        """(−mean/β, its standard error), s, for σ differences (1/s) of the runs used."""
+        slope = self.crossing.slope
+        if not values or not (math.isfinite(slope) and slope != 0):
+            return 0.0, math.nan
+        se = statistics.stdev(values) / math.sqrt(len(values)) if len(values) > 1 else math.nan
+        return -statistics.fmean(values) / slope, se / abs(slope)
+
+    @property
+    def timing_shift(self) -> tuple[float, float]:
+        """The recorded timing's shift of the onset and its standard error, s.
+
+        −mean(σ_recorded − σ_ideal)/β over the runs used, β the regression's slope: where σ
+        of the model, on the timing the runs had, crosses zero, against τ*_h(h̄).
+        """
+        return self._shift(self._effects("effect"))
+
+    @property
+    def model_residual_shift(self) -> tuple[float, float]:
+        """What the model on the recorded timing leaves out, as a shift of the onset, s.
+
+        −mean(σ_run − σ_recorded)/β: the real nodes and their recording against the model
+        replayed on the same timing.
+        """
+        values = []
+        for i, r in zip(self.crossing.runs_used, self.replays, strict=False):
+            run = self.runs[i + 1]
+            if r is not None and math.isfinite(r.sigma_recorded) and run.fit.accepted:
+                values.append(run.fit.sigma - r.sigma_recorded)
+        return self._shift(values)
+
+    @property
+    def predicted_loop(self) -> float:
+        """τ*_h(h̄) plus the recorded timing's shift, s: the loop delay at which it should go."""
+        return self.predicted_mean_timing + self.timing_shift[0]
 
     @property
     def predicted_as_run(self) -> float:
-        """τ*_h(h̄) − latency, s: the configured delay at which the loop as it ran should go."""
+        """The prediction less the latency, s: the configured delay at which it should go."""
         return self.predicted_loop - self.latency
 
     @property
     def prediction_inside(self) -> bool:
-        """Whether τ*_h(h̄) lies in the interval on the loop delay at the onset."""
+        """Whether the prediction lies in the interval on the loop delay at the onset."""
         c = self.crossing
         return c.bounded and c.ci_low <= self.predicted_loop <= c.ci_high
+
+    @property
+    def mean_timing_inside(self) -> bool:
+        """Whether τ*_h(h̄), the onset at mean timing, lies in that interval."""
+        c = self.crossing
+        return c.bounded and c.ci_low <= self.predicted_mean_timing <= c.ci_high
 
     @property
     def configured(self) -> tuple[float, float, float]:
@@ -159,10 +213,12 @@ class WallOnsetResult:
         p, c = self.prediction, self.crossing
         tau_h = p["tau_star_sampled"]
         used = self._used()
-        left_out: dict[str, float] = {}
+        first_order: dict[str, float] = {}
         for pred in used:
             for e in pred.left_out:
-                left_out[e.name] = left_out.get(e.name, 0.0) + e.shift_s / len(used)
+                first_order[e.name] = first_order.get(e.name, 0.0) + e.shift_s / len(used)
+        timing, timing_se = self.timing_shift
+        residual, residual_se = self.model_residual_shift
         tau_obs, lo, hi = self.configured
         return {
             "kp": self.settings.kp,
@@ -187,11 +243,18 @@ class WallOnsetResult:
             "predicted_loop": self.predicted_loop,
             "predicted_as_run": self.predicted_as_run,
             "prediction_inside": self.prediction_inside,
+            "predicted_mean_timing": self.predicted_mean_timing,
+            "mean_timing_inside": self.mean_timing_inside,
+            "timing_shift_s": timing,
+            "timing_shift_se_s": timing_se,
+            "timing_replays": [None if r is None else asdict(r) for r in self.replays],
             "h_effective_s": self.mean_of("h_effective_s"),
             "latency_extra_s": self.latency,
             "latency_extra_se_s": self.latency_se,
-            "tau_star_sampled_effective": self.predicted_loop,
-            "left_out": left_out,
+            "tau_star_sampled_effective": self.predicted_mean_timing,
+            "left_out": {"the nodes against the model on their timing": residual},
+            "left_out_se": {"the nodes against the model on their timing": residual_se},
+            "first_order_timing_estimates": first_order,
             "tau_star": p["tau_star"],
             "omega_c": p["omega_c"],
             "tau_star_sampled": tau_h,
@@ -290,8 +353,9 @@ def find_wall_onset(
     guess = as_run[0].tau_star_h_effective_s
 
     def evaluate(loop_delays: list[float]) -> list[tuple[float, ...]]:
-        latencies = [p.latency_extra_mean_s for p in as_run if p is not None]
-        shift = statistics.fmean(latencies)
+        # The median: a run disturbed by another job on the host (latencies of 3–7 ms against
+        # about 1 ms, seen here) would otherwise move every later run off the delay asked for.
+        shift = statistics.median(p.latency_extra_mean_s for p in as_run if p is not None)
         rows: list[tuple[float, ...]] = []
         for x in loop_delays:  # one at a time: side by side they load each other
             r = one(max(x - shift, 0.0))
@@ -316,6 +380,27 @@ def find_wall_onset(
         resolution=None,
         achieved=True,
     )
+    replays = [_replay(settings, runs[i + 1]) for i in crossing.runs_used]
     return WallOnsetResult(
-        settings, prediction, crossing, runs, as_run, time.monotonic() - t0, restarts
+        settings, prediction, crossing, runs, as_run, time.monotonic() - t0, restarts, replays
+    )
+
+
+def _replay(settings: RunSettings, run: RunOutcome) -> TimingReplay | None:
+    """One run's recorded timing through the loop's model, at its own loop delay."""
+    if run.as_run is None or run.latency_extra_s is None or not run.fit.accepted:
+        return None
+    return replay_timing(
+        Path(run.mcap),
+        run.as_run.window_start_ns,
+        run.delay + run.latency_extra_s,
+        motor=get_motor(settings.motor),
+        kp=settings.kp,
+        ki=settings.ki,
+        integrator=settings.integrator,
+        setpoint=settings.setpoint,
+        rate_hz=settings.rate_hz,
+        fit_start=settings.fit_start,
+        omega_band=settings.omega_band,
+        v_max=settings.spec(run.delay, Path(run.mcap)).v_max_applied(),
     )

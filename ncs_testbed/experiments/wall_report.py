@@ -171,7 +171,7 @@ def _sigma_panel(ax, result: WallOnsetResult, ev: np.ndarray, used: np.ndarray) 
                    label=f"τ_loop {c.confidence:.0%} interval")  # fmt: skip
     ax.axvline(c.root * ms, color="C2", label=f"τ_loop = {c.root * ms:.3f} ms")
     pred = result.predicted_loop
-    ax.axvline(pred * ms, color="C3", ls="--", label=f"τ*_h(h̄), as run = {pred * ms:.3f} ms")
+    ax.axvline(pred * ms, color="C3", ls="--", label=f"prediction, as run = {pred * ms:.3f} ms")
     p = result.prediction
     ax.axvline(p["tau_star_sampled"] * ms, color="k", ls=":", label="τ*_h (nominal h)")
     ax.axvline(p["tau_star"] * ms, color="0.5", ls=":", label="τ*")
@@ -234,22 +234,37 @@ def _markdown(d: dict, files: dict[str, Path]) -> str:
         f"(half-width {d['relative_halfwidth'] * 100:.2f} % of τ*_h); {d['runs_used']} of "
         f"{len(d['runs'])} runs in the regression, stopped by {d['stopped_by']}, "
         f"{d['wall_time_s']:.0f} s.",
-        f"- Prediction for the loop as it ran, τ*_h at its mean sample interval "
-        f"{ms(d['h_effective_s'])}: {ms(d['predicted_loop'])}, "
+        f"- Prediction for the loop as it ran: τ*_h at its mean sample interval "
+        f"{ms(d['h_effective_s'])} is {ms(d['predicted_mean_timing'])} "
+        f"({'inside' if d['mean_timing_inside'] else 'outside'} the interval); the runs' "
+        f"recorded timing, replayed through the loop's model, moves it by "
+        f"{d['timing_shift_s'] * 1e3:+.4f} ms (standard error "
+        f"{d['timing_shift_se_s'] * 1e3:.4f}) to {ms(d['predicted_loop'])}, "
         f"{'inside' if d['prediction_inside'] else 'outside'} the interval.",
         f"- Configured delay at the onset: τ_obs = {ms(d['tau_observed'])}, {level} interval "
         f"{ms(lo)} – {ms(hi)}, at the runs' mean extra latency {ms(d['latency_extra_s'])} "
         f"(standard error {ms(d['latency_extra_se_s'])}, in the interval); predicted "
-        f"τ*_h(h̄) − latency = {ms(d['predicted_as_run'])}.",
+        f"{ms(d['predicted_as_run'])}.",
         f"- ω_obs = {d['omega_observed']:.4f} rad/s, interval "
         f"{d['omega_observed_ci'][0]:.4f} – {d['omega_observed_ci'][1]:.4f} rad/s.",
         f"- τ*_h (nominal sampling) = {ms(d['tau_star_sampled'])}; τ* = {ms(d['tau_star'])}.",
         "",
-        "Included in the prediction: the mean sample interval (in τ*_h) and each run's own mean "
-        "extra latency (in its loop delay). Left out, with their estimated shift of the onset:",
+        "Included in the prediction: the mean sample interval (in τ*_h), each run's own mean "
+        "extra latency (in its loop delay), and the rest of its timing (the latency's "
+        "variation, the sampling jitter and the missed ticks), by replaying the recorded "
+        "sample instants and command arrivals through the motor's model and the PI law "
+        "(`ncs_testbed/experiments/timing_replay.py`). Their first-order estimates, for "
+        "comparison: "
+        + ", ".join(
+            f"{name} {v * 1e3:+.4f} ms" for name, v in d["first_order_timing_estimates"].items()
+        )
+        + ". Left out, measured as a shift of the onset (standard error):",
         "",
     ]
-    lines += [f"- {name}: {v * 1e3:+.4f} ms" for name, v in d["left_out"].items()]
+    lines += [
+        f"- {name}: {v * 1e3:+.4f} ms ({d['left_out_se'][name] * 1e3:.4f})"
+        for name, v in d["left_out"].items()
+    ]
     for key, title in (
         ("sigma_vs_tau", "σ against τ"),
         ("latency", "Extra delay per path"),

@@ -65,7 +65,8 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
 def test_wall_onset_interval_holds_the_prediction_as_run(tmp_path):
     """Real time, the full search: the onset ± its 95 % interval, and the loop as it ran.
 
-    The prediction for the loop as it ran (τ*_h at its mean sample interval) must lie in the
+    The prediction for the loop as it ran (τ*_h at its mean sample interval, moved by the
+    replay of its recorded timing) must lie in the
     interval on the loop delay at the onset (configured + measured latency), and the interval
     must be bounded. A correct 95 %
     interval misses a true value 1 time in 20, so this test alone can fail by chance at that
