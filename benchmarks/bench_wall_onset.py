@@ -3,8 +3,10 @@
 For each gain pair, runs ``ncs-testbed onset --time-mode wall`` (the installed command: run
 ``bash scripts/bootstrap.sh`` after changing the code) ``--repeats`` times, one after another,
 and prints per onset the loop delay at the onset τ_loop (configured + measured latency), its
-95 % interval and half-width as a fraction of τ*_h, the prediction for the loop as it ran
-(τ*_h at its mean sample interval) and whether it lies in the interval, the configured onset
+95 % interval and half-width as a fraction of τ*_h, τ*_h at the runs' mean sample interval
+(the loop at mean timing) and whether it lies in the interval, the shift of the runs' replayed
+timing, the prediction for the loop as it ran (the two together) and whether it lies in the
+interval, the configured onset
 τ_obs with its interval, the latency and the wall time; then how many onsets met each
 acceptance figure (half-width ≤ 1 % of τ*_h within 5 minutes, the prediction inside).
 
@@ -110,10 +112,11 @@ def onsets(kp: float, ki: float, repeats: int, budget: int, root: Path, hosts) -
     print(f"# Kp = {kp:g}, Ki = {ki:g}: {repeats} wall-mode onsets, budget {budget}{layout}")
     print(
         f"{'#':>2} {'τ_loop ms':>9} {'95 % interval ms':>19} {'±% τ*_h':>8} "
-        f"{'τ*_h(h̄) ms':>10} {'inside':>6} {'τ_obs ms':>9} {'95 % interval ms':>19} "
+        f"{'τ*_h(h̄) ms':>10} {'in':>3} {'timing ms':>9} {'predicted':>9} {'inside':>6} "
+        f"{'τ_obs ms':>9} {'95 % interval ms':>19} "
         f"{'runs':>4} {'wall s':>7} {'latency ms':>10}"
     )
-    met_width = inside = 0
+    met_width = inside = mean_inside = 0
     for i in range(1, repeats + 1):
         d = one_onset(kp, ki, root / f"kp{kp:g}_ki{ki:g}_{i}", budget, hosts)
         interval, configured = (
@@ -124,9 +127,12 @@ def onsets(kp: float, ki: float, repeats: int, budget: int, root: Path, hosts) -
         rel = d["relative_halfwidth"]
         met_width += rel is not None and rel <= 0.01 and d["wall_time_s"] <= 300
         inside += bool(d["prediction_inside"])
+        mean_inside += bool(d["mean_timing_inside"])
         print(
             f"{i:>2} {d['tau_loop_observed'] * 1e3:>9.3f} {interval:>19} "
-            f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_loop'] * 1e3:>10.3f} "
+            f"{(rel or float('nan')) * 100:>8.2f} {d['predicted_mean_timing'] * 1e3:>10.3f} "
+            f"{'yes' if d['mean_timing_inside'] else 'no':>3} "
+            f"{d['timing_shift_s'] * 1e3:>+9.4f} {d['predicted_loop'] * 1e3:>9.3f} "
             f"{'yes' if d['prediction_inside'] else 'NO':>6} "
             f"{d['tau_observed'] * 1e3:>9.3f} {configured:>19} {len(d['runs']):>4} "
             f"{d['wall_time_s']:>7.1f} {d['latency_extra_s'] * 1e3:>10.3f}",
@@ -136,7 +142,8 @@ def onsets(kp: float, ki: float, repeats: int, budget: int, root: Path, hosts) -
             print(f"   nodes seen per namespace: {d['bench_nodes_seen']}", flush=True)
     print(
         f"  τ*_h = {d['tau_star_sampled'] * 1e3:.3f} ms; half-width ≤ 1 % within 300 s: "
-        f"{met_width} of {repeats}; prediction inside: {inside} of {repeats}\n"
+        f"{met_width} of {repeats}; prediction inside: {inside} of {repeats} "
+        f"(τ*_h(h̄) alone: {mean_inside} of {repeats})\n"
     )
 
 

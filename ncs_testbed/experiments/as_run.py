@@ -710,6 +710,11 @@ def predict_as_run(
         −(gaps per interval)·(mean over the gaps of (g − h̄)²)/(2h̄); a single missed tick
         (g ≈ 2h̄) weighs h̄²/(2h̄) = h̄/2. (ii) + (iii) = −std²/(2h̄).
 
+    These are first-order estimates. The wall onset includes the timing's effect instead by
+    replaying each run's recorded timing through the loop's model
+    (:mod:`ncs_testbed.experiments.timing_replay`): with the latency's heavy tails here that
+    shift came out about ten times the sum of (i)–(iii).
+
     Parameters
     ----------
     motor : DCMotorParams

@@ -9,10 +9,14 @@ Every run is also measured as it ran (:mod:`ncs_testbed.experiments.as_run`): it
 interval and the extra delay the middleware added on each path. That latency differs from run
 to run (by about 0.1–0.2 ms here), and σ follows the delay the loop really had, so σ is
 regressed on each run's *loop delay*, its configured delay plus its own measured mean extra
-latency. The root is the loop delay at the onset, τ_loop; theory predicts it as τ*_h at the
-runs' mean sample interval, and the prediction must lie in its interval. The configured delay
-at the onset, τ_obs, is τ_loop less the mean extra latency of the runs used, its interval
-widened by that mean's own standard error; the matching prediction is τ*_h(h̄) − latency.
+latency. The root is the loop delay at the onset, τ_loop. Theory predicts it as τ*_h at the
+runs' mean sample interval, for the loop at mean timing, moved by the rest of the runs'
+timing: each run's recorded sample instants and command arrivals are replayed through the
+loop's model, and again at ideal timing (:mod:`ncs_testbed.experiments.timing_replay`), and
+−mean(σ_recorded − σ_ideal)/β is the shift. The prediction must lie in the interval. The
+configured delay at the onset, τ_obs, is τ_loop less the mean extra latency of the runs used,
+its interval widened by that mean's own standard error; the matching prediction is the loop's
+less the latency.
 
 The runs are weighted equally. Measured on this machine (six onsets, 149 runs under
 SCHED_FIFO), runs whose fit has σ_se < 1 1/s scatter about a quadratic in the loop delay by
