@@ -713,7 +713,7 @@ def predict_as_run(
     These are first-order estimates. The wall onset includes the timing's effect instead by
     replaying each run's recorded timing through the loop's model
     (:mod:`ncs_testbed.experiments.timing_replay`): with the latency's heavy tails here that
-    shift came out about ten times the sum of (i)–(iii).
+    shift came out at −0.005 to +0.09 ms per onset, where (i)–(iii) sum to −0.01 to −0.03 ms.
 
     Parameters
     ----------
