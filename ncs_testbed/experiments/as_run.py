@@ -67,6 +67,7 @@ __all__ = [
     "SamplingStats",
     "as_run_from_arrays",
     "configured_delays_from_metadata",
+    "first_by_stamp",
     "hold_jitter_shift",
     "latency_jitter_shift",
     "loop_as_run",
@@ -339,7 +340,7 @@ def _in_window(stamps: np.ndarray, start: int, end: int) -> np.ndarray:
     return (stamps >= start) & (stamps <= end)
 
 
-def _first_by_stamp(stamps: np.ndarray, logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def first_by_stamp(stamps: np.ndarray, logs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Sorted unique stamps and the log time of each stamp's first message."""
     unique, first = np.unique(stamps, return_index=True)
     return unique, logs[first]
@@ -403,12 +404,12 @@ def as_run_from_arrays(
     cmd_stamp, cmd_log = cmd_stamp[keep], cmd_log[keep]
     controller_period = _periods(np.sort(cmd_stamp))
     actuation_period = _periods(np.sort(cmd_log))
-    c_stamp, c_log = _first_by_stamp(cmd_stamp, cmd_log)
+    c_stamp, c_log = first_by_stamp(cmd_stamp, cmd_log)
     age = c_log - c_stamp
     s_path = f_path = segment = None
     if meas is not None:
         keep = _in_window(meas[0], start, end)
-        m_stamp, m_log = _first_by_stamp(meas[0][keep], meas[1][keep])
+        m_stamp, m_log = first_by_stamp(meas[0][keep], meas[1][keep])
         both, i_m, i_c = np.intersect1d(m_stamp, c_stamp, assume_unique=True, return_indices=True)
         sensor = m_log[i_m] - both
         age = age[i_c]
@@ -418,7 +419,7 @@ def as_run_from_arrays(
             k_stamp = np.asarray(arrays.controller_stamp_ns, dtype=np.int64)
             k_log = np.asarray(arrays.controller_log_ns, dtype=np.int64)
             keep = _in_window(k_stamp, start, end)
-            k_stamp, k_log = _first_by_stamp(k_stamp[keep], k_log[keep])
+            k_stamp, k_log = first_by_stamp(k_stamp[keep], k_log[keep])
             _, j_m, j_k = np.intersect1d(m_stamp, k_stamp, assume_unique=True, return_indices=True)
             segment = _delays(k_log[j_k] - m_log[j_m], 0.0)
     return AsRun(

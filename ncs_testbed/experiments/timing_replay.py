@@ -38,6 +38,7 @@ import numpy as np
 
 from dc_motor_sim.model import DCMotorParams
 from dc_motor_sim.simulator import MotorSimulator
+from ncs_testbed.experiments.as_run import first_by_stamp
 from ncs_testbed.experiments.modefit import fit_dominant_mode
 from ncs_testbed.recording.arrays import load
 from pi_controller.law import PILaw
@@ -185,8 +186,7 @@ def replay_timing(
         return None
     # A command carries the stamp of the sample it was computed from; the first arrival counts.
     order = np.argsort(command.log_time_ns, kind="stable")
-    stamps, first = np.unique(command.stamp_ns[order], return_index=True)
-    arrivals = command.log_time_ns[order][first]
+    stamps, arrivals = first_by_stamp(command.stamp_ns[order], command.log_time_ns[order])
     where = np.searchsorted(stamps, samples)
     found = (where < stamps.size) & (stamps[np.minimum(where, stamps.size - 1)] == samples)
     if not found.any():

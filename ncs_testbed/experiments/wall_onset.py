@@ -134,13 +134,6 @@ class WallOnsetResult:
         """τ*_h at the runs' mean sample interval, s: the onset of the loop at mean timing."""
         return self.mean_of("tau_star_h_effective_s")
 
-    def _effects(self, attribute: str) -> list[float]:
-        return [
-            v
-            for r in self.replays
-            if r is not None and math.isfinite(v := float(getattr(r, attribute)))
-        ]
-
     def _shift(self, values: list[float]) -> tuple[float, float]:
         """(−mean/β, its standard error), s, for σ differences (1/s) of the runs used."""
         slope = self.crossing.slope
@@ -156,7 +149,9 @@ class WallOnsetResult:
         −mean(σ_recorded − σ_ideal)/β over the runs used, β the regression's slope: where σ
         of the model, on the timing the runs had, crosses zero, against τ*_h(h̄).
         """
-        return self._shift(self._effects("effect"))
+        return self._shift(
+            [r.effect for r in self.replays if r is not None and math.isfinite(r.effect)]
+        )
 
     @property
     def model_residual_shift(self) -> tuple[float, float]:
@@ -182,17 +177,19 @@ class WallOnsetResult:
         """The prediction less the latency, s: the configured delay at which it should go."""
         return self.predicted_loop - self.latency
 
+    def _inside(self, tau: float) -> bool:
+        c = self.crossing
+        return c.bounded and c.ci_low <= tau <= c.ci_high
+
     @property
     def prediction_inside(self) -> bool:
         """Whether the prediction lies in the interval on the loop delay at the onset."""
-        c = self.crossing
-        return c.bounded and c.ci_low <= self.predicted_loop <= c.ci_high
+        return self._inside(self.predicted_loop)
 
     @property
     def mean_timing_inside(self) -> bool:
         """Whether τ*_h(h̄), the onset at mean timing, lies in that interval."""
-        c = self.crossing
-        return c.bounded and c.ci_low <= self.predicted_mean_timing <= c.ci_high
+        return self._inside(self.predicted_mean_timing)
 
     @property
     def configured(self) -> tuple[float, float, float]:
