@@ -42,6 +42,23 @@ def test_ideal_timing_at_the_sampled_margin_is_on_the_margin():
     assert _sigma(samples, samples + tau_ns + 200_000) > 0.03
 
 
+def test_a_law_that_ran_before_the_step_integrates_the_interval_since():
+    # A node's law has run at rest (zero error) before the step. Its first update of the step
+    # then integrates the interval since the sample before: backward adds Ki·h·e_0 to the first
+    # command (0.008 V here, which raises the second sample's speed), forward integrates
+    # e_{-1} = 0 and is unchanged.
+    samples = np.arange(50, dtype=np.int64) * H_NS + H_NS
+    apply = samples + 500_000
+    for integrator, moved in (("backward", True), ("forward", False)):
+        fresh = simulate_loop(MOTOR, KP, KI, integrator, 10.0, samples, apply)
+        warm = simulate_loop(MOTOR, KP, KI, integrator, 10.0, samples, apply, previous_ns=0)
+        assert warm[0] == fresh[0] == 0.0
+        if moved:
+            assert warm[1] > fresh[1]
+        else:
+            np.testing.assert_array_equal(warm, fresh)
+
+
 def _recording(path, sample_ns, arrival_ns):
     from rclpy.serialization import serialize_message
     from sensor_msgs.msg import JointState

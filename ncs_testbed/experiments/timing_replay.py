@@ -92,6 +92,7 @@ def simulate_loop(
     apply_ns: np.ndarray,
     *,
     v_max: float = math.inf,
+    previous_ns: int | None = None,
 ) -> np.ndarray:
     """The speed (rad/s) at each sample instant of the motor under the PI law, from rest.
 
@@ -113,6 +114,11 @@ def simulate_loop(
         that sample, as the motor node orders them.
     v_max : float
         Voltage limit of the motor, V.
+    previous_ns : int or None
+        The sample instant before the first one, ns, when the law had already run there with
+        zero error (at rest under a zero set-point, as a node does before the step): its first
+        update then integrates the interval since, as the node's does. None: the law starts
+        at the first sample.
 
     Returns
     -------
@@ -123,7 +129,9 @@ def simulate_loop(
     law = PILaw(kp, ki, integrator=integrator)
     pending: list[tuple[int, int, float]] = []
     speeds = np.empty(len(sample_ns))
-    last = None
+    last = previous_ns
+    if previous_ns is not None:
+        law.update(0.0, 0.0)
     for k, t in enumerate(sample_ns.tolist()):
         while pending and pending[0][0] < t:
             arrival, _, u = heapq.heappop(pending)

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from dc_motor_sim.model import AYASUN_2013
-from dc_motor_sim.simulator import MotorSimulator
 from ncs_nodekit.status_names import CONTROLLER, FEEDFORWARD, MOTOR
+from ncs_testbed.experiments.as_run import first_by_stamp
+from ncs_testbed.experiments.timing_replay import simulate_loop
 from ncs_testbed.spec import LoopSpec, RelaySpec
 from pi_controller.law import PILaw
 
@@ -23,66 +24,79 @@ MS = 1_000_000  # ns
 # host (its motor timer then fires at a few hundred Hz, which is a property of the host, not of
 # the loop), and the comparison with the exact model holds at any rate.
 STEP_RATE_HZ = 250.0
-STEP_H_NS = round(1e9 / STEP_RATE_HZ)
-
-
-def model_response(latency_s: float, duration_s: float, setpoint: float) -> np.ndarray:
-    """Speed at the samples (every ``STEP_H_NS``) of the loop simulated with the cores.
-
-    Commands are applied ``latency_s`` after the sample they were computed from, and the motor
-    is integrated exactly between events, as the node does.
-    """
-    sim = MotorSimulator(AYASUN_2013)
-    law = PILaw(0.3, 1.0)
-    h_ns = STEP_H_NS
-    lat_ns = round(latency_s * 1e9)
-    pending: list[tuple[int, float]] = []
-    out = []
-    for k in range(round(duration_s * 1e9 / h_ns) + 1):
-        t = k * h_ns
-        while pending and pending[0][0] <= t:
-            sim.set_voltage(*pending.pop(0))
-        y = sim.sample(t).velocity
-        out.append(y)
-        pending.append((t + lat_ns, law.update(setpoint - y, 0.0 if k == 0 else h_ns * 1e-9)))
-    return np.asarray(out)
 
 
 def test_step_response_matches_model(loop_factory):
-    # Zero configured delay: the loop's only delay is the middleware's, measured from the
-    # stamps at the motor (median command age). The recorded speed is compared with the same
-    # loop simulated exactly with that latency.
-    loop = loop_factory(LoopSpec(setpoint=10.0, rate_hz=STEP_RATE_HZ, realtime_priority=REALTIME))
+    # Zero configured delay: the loop's only delay is the middleware's. Checked in two parts
+    # against the exact cores, each on the timing this run had, so that the scheduling gaps of
+    # a loaded host (a command held for tens of ms, a timer skipping samples) are not mistaken
+    # for an error of the nodes:
+    # - the controller: every command is the PI law of the speed sample it is stamped with,
+    #   stepped with the interval between stamps, exactly;
+    # - the loop: the recorded speed against the motor model integrated exactly between
+    #   events, under the PI law, with a sample at each recorded sample instant and each
+    #   command applied when the monitor received it from the motor's command topic.
+    spec = LoopSpec(setpoint=10.0, rate_hz=STEP_RATE_HZ, realtime_priority=REALTIME)
+    loop = loop_factory(spec)
     mon = loop.monitor
     wait_for_loop(mon, loop.group)
     mon.step_setpoint(10.0)
     mon.spin_for(3.0)
-    diag = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)
-    median, p99 = diag["command_age_median_s"], diag["command_age_p99_s"]
-    # The step starts at the sample from which the first non-zero command was computed.
-    cmd = mon.traces["command"]
-    first = next(s for s, u in zip(cmd.stamps_ns, cmd.values, strict=True) if u != 0.0)
-    speed = mon.traces["speed"]
-    t = (np.asarray(speed.stamps_ns) - first) * 1e-9
-    y = np.asarray(speed.values)
-    keep = (t >= 0) & (t <= 2.5)
-    model_t = np.arange(0, 2.5 + 1e-9, STEP_H_NS * 1e-9)
-    model = model_response(median, 2.5, 10.0)
-    predicted = np.interp(t[keep], model_t, model[: len(model_t)])
-    # Tolerance: the spread that the measured latency itself allows (model at the median
-    # versus at the p99 command age), plus 1 % of the setpoint for the timer jitter of the
-    # sampling (gaps of a few ms under load).
-    spread = np.max(np.abs(model_response(p99, 2.5, 10.0) - model))
-    tolerance = spread + 0.1
-    # The latency spread bounds the error except around a scheduling hiccup of a loaded host
-    # (a command held for tens of ms, seen once in three runs on a slow 2-core host), which
-    # lasts a few samples: 98 % of the samples must be within the tolerance, the worst 2 %
-    # (12 samples, 48 ms) may not.
-    error = np.quantile(np.abs(y[keep] - predicted), 0.98)
+    # The step starts at the sample from which the first non-zero command was computed; the
+    # motor was at rest, under zero voltage, until that command arrived, and the controller
+    # had run with zero error at the sample before.
+    cmd, speed = mon.traces["command"], mon.traces["speed"]
+    order = np.argsort(cmd.received_ns, kind="stable")
+    stamps = np.asarray(cmd.stamps_ns)[order]
+    cmd_stamps, arrivals = first_by_stamp(stamps, np.asarray(cmd.received_ns)[order])
+    _, commands = first_by_stamp(stamps, np.asarray(cmd.values)[order])
+    at = int(np.flatnonzero(commands != 0.0)[0])
+    first, before = int(cmd_stamps[at]), int(cmd_stamps[at - 1])
+    measured = dict(zip(speed.stamps_ns, speed.values, strict=True))
+    step = (cmd_stamps >= first) & (cmd_stamps <= first + 2_500 * MS)
+    samples = cmd_stamps[step]
     # 2.5 s at 250 Hz is 626 samples; the timer may skip a few under load.
-    assert keep.sum() > 500, "too few samples were recorded"
-    assert error <= tolerance, (error, tolerance, median, p99)
-    assert abs(y[keep][-50:].mean() - 10.0) < 0.05  # integral action: no steady-state error
+    assert samples.size > 500, "too few samples were recorded"
+    assert all(s in measured for s in samples.tolist()), "the monitor missed a speed sample"
+
+    law = PILaw(spec.kp, spec.ki, integrator=spec.integrator)
+    law.update(0.0, 0.0)
+    last = before
+    for s, u in zip(samples.tolist(), commands[step].tolist(), strict=True):
+        assert u == law.update(10.0 - measured[s], (s - last) * 1e-9), s
+        last = s
+
+    def model(shift_ns: int) -> np.ndarray:
+        apply = np.maximum(arrivals[step] + shift_ns, samples)
+        return simulate_loop(
+            AYASUN_2013, spec.kp, spec.ki, spec.integrator, 10.0, samples, apply,
+            v_max=spec.v_max_applied(), previous_ns=before,
+        )  # fmt: skip
+
+    y = np.array([measured[s] for s in samples.tolist()])
+    predicted = model(0)
+    # Tolerance, per sample: the monitor receives a command a little after the motor applies
+    # it (medians 0.10-0.24 ms later, measured below), and 1-2 ms late when its own callback
+    # lags on a loaded host (seen on the state topic). The speed's sensitivity to that is the
+    # model moved by 2 ms either way (never before the sample): up to about 0.25 rad/s in the
+    # rise, where the 3 V step acts, and below 1e-3 rad/s after it. On top, 0.1 rad/s (1 % of
+    # the set-point) for arrivals that lag unequally; the most measured in 30 runs, some beside
+    # a CPU-bound job, was 0.071. Replayed on a recorded run, a motor with 5 % more inertia
+    # exceeds the allowance by up to 0.18 rad/s, and Kp 3 % high (caught exactly above) by 0.07;
+    # one that held commands to its next sample stays within it, and the age check below
+    # catches that.
+    spread = np.maximum(np.abs(model(2 * MS) - predicted), np.abs(model(-2 * MS) - predicted))
+    excess = np.abs(y - predicted) - spread
+    worst = int(np.argmax(excess))
+    assert excess[worst] <= 0.1, (excess[worst], worst, spread[worst])
+    assert abs(y[-50:].mean() - 10.0) < 0.05  # integral action: no steady-state error
+    # The monitor's arrivals stand for the motor's: the motor's own median command age (taken
+    # when it applies a command) must agree with the monitor's. A motor that held commands to
+    # its next sample would be 2 ms (half a period) older; measured, the monitor's is 0.10-0.24
+    # ms the later of the two.
+    motor_age = mon.fresh_diagnostics(MOTOR, time.time_ns(), 5.0)["command_age_median_s"]
+    monitor_age = float(np.median(arrivals[step] - samples)) * 1e-9
+    assert abs(motor_age - monitor_age) < 0.0005, (motor_age, monitor_age)
 
 
 def test_feedforward_delay_is_added_exactly_at_runtime(loop_factory):
