@@ -125,6 +125,44 @@ def test_pilot_search_and_result(synthetic, tmp_path):
     assert math.isfinite(d["omega_observed"])
 
 
+def _wall_like_run(truth: float, rng: np.random.Generator, noise: float):
+    """A synthetic run with what wall runs show beside their noise.
+
+    As in the module docstring of wall_onset: σ(τ) curved (σ''/2 = −2300 1/s³), latencies
+    with Student-t(3) tails, and one run in ten a failed fit (σ_se ≥ 1 1/s).
+    """
+
+    def run(settings, delay, folder):
+        extra = LATENCY + 0.15e-3 * rng.standard_t(3) / math.sqrt(3)
+        u = delay + extra - truth
+        sigma = SLOPE * u - 2300.0 * u * u + rng.normal(0.0, noise)
+        se = 5.0 if rng.random() < 0.1 else 0.05
+        fit = ModeFit(sigma, 18.9, 1.0, 0.0, 0.99, 2, 1.0, 4.0, True, "", se, 0.05)
+        as_run = SimpleNamespace(total=object(), window_start_ns=0, to_dict=dict, extra=extra)
+        return RunOutcome(delay, str(folder), fit, None, extra, 0.0, None,
+                          np.zeros(1), np.zeros(1), as_run)  # fmt: skip
+
+    return run
+
+
+@pytest.mark.parametrize("noise", [0.008, 0.02])
+def test_the_interval_covers_the_root_in_repeated_onsets(monkeypatch, tmp_path, noise):
+    # 200 onsets of the synthetic loop at the two ends of the scatter measured about the
+    # quadratic (0.006–0.02 1/s rms). Each stops at its minimum of runs, its half-width far
+    # below the 1 % target, so the stop does not select the lucky searches. Binomial spread
+    # of the count at 95 %: 1.5 % over 200, so 90–99 % is more than 2.5 of it each way.
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
+    rng = np.random.default_rng(11)
+    hits = 0
+    for _ in range(200):
+        truth = TAU_H + rng.normal(0.0, 0.3e-3)
+        monkeypatch.setattr(wall_onset, "run_at_delay", _wall_like_run(truth, rng, noise))
+        c = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=40, target=0.01).crossing
+        hits += c.bounded and c.ci_low <= truth <= c.ci_high
+        assert len(c.runs_used) >= wall_onset._MIN_RUNS
+    assert 0.90 <= hits / 200 <= 0.99, hits
+
+
 def test_runs_are_configured_for_the_latency_so_far(synthetic, tmp_path):
     result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=8, target=0.01)
     runs = result.runs
@@ -133,10 +171,39 @@ def test_runs_are_configured_for_the_latency_so_far(synthetic, tmp_path):
     pilot = runs[0].as_run.extra
     assert runs[1].delay == pytest.approx(0.97 * TAU_H - pilot, abs=1e-15)
     assert runs[2].delay == pytest.approx(1.03 * TAU_H - pilot, abs=1e-15)
-    # Later runs are configured with the median latency of all the runs before them.
+    # Later runs are configured with the median latency of the fitted runs before them.
     x = [e[0] for e in result.crossing.evaluations]
     assert x[0] == pytest.approx(runs[1].delay + runs[1].as_run.extra, abs=1e-15)
     assert len(x) == len(runs) - 1 == 7
+
+
+def test_disturbed_runs_do_not_move_the_design(monkeypatch, tmp_path):
+    # A disturbed host: three runs in five get 5 ms of extra latency and fail their fit, as
+    # runs with hundreds of missed ticks do. Were they counted in the latency that each run
+    # is configured for, the fitted runs would land about 4 ms below the delay asked for, all
+    # on one side of the root; configured for the fitted runs' latency, they straddle it.
+    truth = TAU_H + 0.1e-3
+    base = _fake_run(truth, np.random.default_rng(5))
+    count = iter(range(10_000))
+
+    def run(settings, delay, folder):
+        out = base(settings, delay, folder)
+        if next(count) % 5 in (1, 2, 4):
+            extra = 5e-3
+            out.as_run = SimpleNamespace(**{**vars(out.as_run), "extra": extra})
+            out = replace(out, latency_extra_s=extra)
+            out.fit = replace(out.fit, sigma=0.5, sigma_se=30.0)
+        return out
+
+    monkeypatch.setattr(wall_onset, "run_at_delay", run)
+    monkeypatch.setattr(wall_onset, "predict_as_run", _predict)
+    result = wall_onset.find_wall_onset(SETTINGS, tmp_path, budget_runs=40, target=0.01)
+    c = result.crossing
+    x = np.array([c.evaluations[i][0] for i in c.runs_used])
+    # The design spreads the runs by about 2 % of τ*_h (0.9 ms) about the root.
+    assert (x < truth).any(), (x - truth) * 1e3
+    assert (x > truth).any(), (x - truth) * 1e3
+    assert abs(np.median(x) - truth) < 0.5e-3, (x - truth) * 1e3
 
 
 def test_runs_are_weighted_equally_and_failed_fits_left_out(monkeypatch, tmp_path):
@@ -159,11 +226,12 @@ def test_runs_are_weighted_equally_and_failed_fits_left_out(monkeypatch, tmp_pat
     assert not set(failed) & set(c.runs_used)
     assert all(math.isnan(c.evaluations[i][1]) for i in failed)
     # The others reach the search with no se of their own: it estimates their scatter, about
-    # NOISE (0.02 1/s; ±50 % for the ~20 runs in the window).
+    # NOISE (0.02 1/s; ±50 % is over 2 standard errors of s for the 12 or more runs in the
+    # window).
     assert all(c.evaluations[i][2] == 0.0 for i in c.runs_used)
     assert 0.5 * NOISE < c.s_extra < 1.5 * NOISE
     assert abs(c.root - truth) <= 1.5 * c.halfwidth
-    assert len(c.runs_used) >= 20
+    assert len(c.runs_used) >= wall_onset._MIN_RUNS
 
 
 def test_a_rejected_fit_is_kept_and_not_run_again(monkeypatch, tmp_path):

@@ -25,14 +25,18 @@ fit's standard error, right for noise on the signal (:mod:`ncs_testbed.experimen
 does not measure what perturbs a wall run, so it is no weight. Runs with σ_se ≥ 1 1/s missed
 it by 0.01–8 1/s: failed fits, kept in the record but not fitted. So the search gets no
 per-run se, and estimates the scatter from the runs themselves (its residual variance), with
-Student's t. With that, ``_MIN_RUNS`` = 20 runs in the window before a width stop and a
-window of at least ``_MIN_WINDOW``: in 200 simulated searches of this kind (scatter 0.008 1/s,
-latency spread 0.12–0.2 ms with Student-t(3) tails, se unrelated to the error, one run in ten
-a failed fit) the interval covered the root in 93.5–96.5 % after 24 runs at the median (with
-a window of a few design spreads only: 94–96 % after 30–36 runs; with 12 runs: 92.5 %).
+Student's t. The search may stop on the width once ``_MIN_RUNS`` = 12 runs are in the
+window, which is at least ``_MIN_WINDOW`` wide. Here the interval is then already a tenth of
+the 1 % target (0.04–0.4 % measured), so the stop comes at a fixed number of runs and does
+not select the searches whose slope came out high (the bias of an early stop on the width,
+:mod:`ncs_testbed.experiments.noisy_search`). Over 200 onsets of a synthetic loop with what
+wall runs show (scatter 0.008 and 0.02 1/s, σ(τ) curved, latencies with Student-t(3) tails,
+one run in ten a failed fit; test_wall_onset) the interval covered the root in 95.5 % and
+94.5 % (97 % and 95 % with a minimum of 20, at 8 more runs per onset).
 
 A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
-run is configured for the loop delay the search asks for, less the median extra latency so far.
+run is configured for the loop delay the search asks for, less the median extra latency of
+the runs fitted so far.
 The first run is kept in the record and the report, but not in the regression (which places
 its own runs).
 """
@@ -64,7 +68,7 @@ _INITIAL_SPAN = 0.03
 # A fit with a larger σ standard error (1/s) failed (module docstring).
 _FAILED_FIT_SE = 1.0
 # Runs in the window before the search may stop on the width (module docstring).
-_MIN_RUNS = 20
+_MIN_RUNS = 12
 # Narrowest window about the root, as a fraction of τ*_h. The runs land about the loop delay
 # asked for with the spread of their latency (0.1–0.3 ms here), so a window of a few design
 # spreads (0.07 ms at the least) would leave most of them out. Over ±w the curvature of σ(τ)
@@ -353,15 +357,24 @@ def find_wall_onset(
         raise OnsetError(f"the first run's latency could not be measured; recording {pilot.mcap}")
     guess = as_run[0].tau_star_h_effective_s
 
+    def fitted(r: RunOutcome, p: AsRunPrediction | None) -> bool:
+        return p is not None and r.fit.accepted and r.fit.sigma_se < _FAILED_FIT_SE
+
     def evaluate(loop_delays: list[float]) -> list[tuple[float, ...]]:
-        # The median: a run disturbed by another job on the host (latencies of 3–7 ms against
-        # about 1 ms, seen here) would otherwise move every later run off the delay asked for.
-        shift = statistics.median(p.latency_extra_mean_s for p in as_run if p is not None)
+        # The latency of the runs that reach the regression, and its median: a run disturbed
+        # by the host (latencies of 3–7 ms against about 1 ms, and hundreds of missed ticks,
+        # seen here) is mostly a failed fit, and its latency would put every later fitted run
+        # off the delay asked for, all on one side of the root.
+        pairs = list(zip(runs, as_run, strict=True))
+        latencies = [p.latency_extra_mean_s for r, p in pairs if fitted(r, p)]
+        if not latencies:
+            latencies = [p.latency_extra_mean_s for p in as_run if p is not None]
+        shift = statistics.median(latencies)
         rows: list[tuple[float, ...]] = []
         for x in loop_delays:  # one at a time: side by side they load each other
             r = one(max(x - shift, 0.0))
             p = as_run[-1]
-            if p is None or not r.fit.accepted or not r.fit.sigma_se < _FAILED_FIT_SE:
+            if p is None or not fitted(r, p):
                 rows.append((math.nan,) * 5)
                 continue
             # No per-run se: equal weights, the scatter estimated from the runs.
