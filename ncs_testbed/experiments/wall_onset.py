@@ -26,19 +26,19 @@ does not measure what perturbs a wall run, so it is no weight. Runs with σ_se �
 it by 0.01–8 1/s: failed fits, kept in the record but not fitted. So the search gets no
 per-run se, and estimates the scatter from the runs themselves (its residual variance), with
 Student's t. The search may stop on the width once ``_MIN_RUNS`` = 12 runs are in the
-window, which is at least ``_MIN_WINDOW`` wide. Here the interval is then already a tenth of
-the 1 % target (0.04–0.4 % measured), so the stop comes at a fixed number of runs and does
-not select the searches whose slope came out high (the bias of an early stop on the width,
-:mod:`ncs_testbed.experiments.noisy_search`). Over 200 onsets of a synthetic loop with what
-wall runs show (scatter 0.008 and 0.02 1/s, σ(τ) curved, latencies with Student-t(3) tails,
-one run in ten a failed fit; test_wall_onset) the interval covered the root in 95.5 % and
-94.5 % (97 % and 95 % with a minimum of 20, at 8 more runs per onset).
+window, which is at least ``_MIN_WINDOW`` wide. Here the interval is then mostly well inside
+the 1 % target (0.07–0.95 % measured over 25 onsets, 22 of them under 0.5 %), so the stop
+mostly comes at a fixed number of runs and does not select the searches whose slope came out
+high (the bias of an early stop on the width, :mod:`ncs_testbed.experiments.noisy_search`).
+Over 200 onsets of a synthetic loop with what wall runs show (scatter 0.008 and 0.02 1/s,
+σ(τ) curved, latencies with Student-t(3) tails, one run in ten a failed fit; test_wall_onset)
+the interval covered the root in 95.5 % and 94.5 % (97 % and 95 % with a minimum of 20, at 8
+more runs per onset).
 
 A first run at 0.98·τ*_h measures the latency, and the search starts at the prediction; each
 run is configured for the loop delay the search asks for, less the median extra latency of
-the runs fitted so far.
-The first run is kept in the record and the report, but not in the regression (which places
-its own runs).
+the runs fitted so far. The first run is kept in the record and the report, but not in the
+regression (which places its own runs).
 """
 
 from __future__ import annotations
