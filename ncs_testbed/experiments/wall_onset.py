@@ -27,7 +27,7 @@ it by 0.01–8 1/s: failed fits, kept in the record but not fitted. So the searc
 per-run se, and estimates the scatter from the runs themselves (its residual variance), with
 Student's t. The search may stop on the width once ``_MIN_RUNS`` = 12 runs are in the
 window, which is at least ``_MIN_WINDOW`` wide. Here the interval is then mostly well inside
-the 1 % target (0.07–0.95 % measured over 25 onsets, 22 of them under 0.5 %), so the stop
+the 1 % target (0.07–0.95 % measured over 30 onsets, 26 of them under 0.5 %), so the stop
 mostly comes at a fixed number of runs and does not select the searches whose slope came out
 high (the bias of an early stop on the width, :mod:`ncs_testbed.experiments.noisy_search`).
 Over 200 onsets of a synthetic loop with what wall runs show (scatter 0.008 and 0.02 1/s,
