@@ -26,7 +26,6 @@ trips: voltage 0, held, until ``reset_trip`` is set true.
 from __future__ import annotations
 
 import math
-from array import array
 from collections import deque
 
 import numpy as np
@@ -45,6 +44,7 @@ from dc_motor_sim.watchdog import CommandWatchdog
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_lockstep.protocol import FOREVER_NS
 from ncs_nodekit.diagnostics import ERROR, OK, WARN, Diagnostics, Report
+from ncs_nodekit.encoders import JointStateEncoder
 from ncs_nodekit.inputs import CheckedInput
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
@@ -101,7 +101,7 @@ class DCMotorNode(Node):
         # (the recorder, under load) is caught up from it instead of losing samples.
         qos = LOCKSTEP_QOS if self._lockstep else 100
         self._pub = self.create_publisher(JointState, "motor/state", qos)
-        self._state_msg = JointState(name=["motor"])
+        self._state_encoder = JointStateEncoder("", ["motor"])
         self._command_input = CheckedInput(
             self,
             JointState,
@@ -280,15 +280,13 @@ class DCMotorNode(Node):
                 f"|ω| exceeded omega_trip = {self._sim.omega_trip:g} rad/s: tripped, voltage held "
                 "at 0 until reset_trip is set"
             )
-        # One message, reused (publish() serializes at once); arrays skip the generated
-        # setters' per-element checks of lists.
-        msg = self._state_msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(now, 1_000_000_000)
-        msg.position = array("d", (sample.position,))
-        msg.velocity = array("d", (sample.velocity,))
-        msg.effort = array("d", (sample.current,))
-        self._pub.publish(msg)
+        # Serialized here, in one struct call: publish() hands bytes on as they are.
+        sec, nanosec = divmod(now, 1_000_000_000)
+        self._pub.publish(
+            self._state_encoder.encode(
+                sec, nanosec, (sample.position,), (sample.velocity,), (sample.current,)
+            )
+        )
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._state_topic, now)
 

@@ -1,7 +1,7 @@
 """``lockstep_clock`` node: the time owner of a lockstep run.
 
 It sends the **grant** G on ``_lockstep/grant`` (rosgraph_msgs/Clock, relative to its namespace)
-and the simulated time on ``/clock``. Before the start it sends grant 0 every 0.1 s and collects
+and the simulated time on ``/clock``. Before the start it sends grant 0 every 0.05 s and collects
 every participant's hello (:mod:`ncs_lockstep.protocol`); it starts the run, with a first
 grant, only when every expected participant is ready and every lockstep endpoint is matched (so
 that no message of the run can be lost to discovery). It then moves G forward by ``window``
@@ -41,7 +41,7 @@ every 0.2 s, which every live participant answers; it then aborts (exit code 1) 
 naming the participants that did not answer, or, if all answered, the ones holding the time
 back. If a participant never becomes ready it aborts after ``start_timeout`` the same way, and
 at once when a participant that said hello has been silent for ``timeout`` (it says hello every
-0.1 s while it waits). Liveness runs the other way too: the owner sends a grant at least every
+0.02 s while it waits). Liveness runs the other way too: the owner sends a grant at least every
 :data:`HEARTBEAT_S`, and a participant that hears nothing from it for
 :data:`ncs_lockstep.participant.OWNER_SILENCE_S` exits with a lockstep error, so a frozen owner
 ends the run as well. A lockstep run therefore never hangs.
@@ -222,6 +222,8 @@ class LockstepClockNode(Node):
                     self._announce_subs[topic] = self.create_subscription(
                         Int64MultiArray, announce_topic(topic), self._on_progress, LOCKSTEP_QOS
                     )
+            if p.ready:
+                self._start_on_hello()
             return
         assert isinstance(p, Progress)
         self._progress_messages += 1
@@ -278,7 +280,7 @@ class LockstepClockNode(Node):
             if h is None:
                 problems.append(f"{name}: not heard from")
             elif heard is not None and now - heard > _HELLO_SILENCE_S:
-                # A waiting participant says hello every 0.1 s: this one has stopped.
+                # A waiting participant says hello every 0.02 s: this one has stopped.
                 problems.append(f"{name}: not responding (last heard {now - heard:.1f} s ago)")
             elif not h.ready:
                 problems.append(f"{name}: not ready (endpoints or grant not up yet)")
@@ -308,6 +310,26 @@ class LockstepClockNode(Node):
             problems.append(f"grant matched {self._grant_pub.get_subscription_count()}/{n}")
         return problems
 
+    def _start(self, now: float) -> None:
+        self.started = True
+        self._start_wall = self._last_advance = now
+        self._publish_clock(0)
+        self.grant_ns = min(self._window_ns, self._end_ns)
+        self._grants = 1
+        self._publish_grant(self.grant_ns)
+        self.get_logger().info(f"lockstep started: {len(self._roster)} participants")
+
+    def _start_on_hello(self) -> None:
+        """Start as soon as the last participant is ready, not at the next tick."""
+        if self.started or self.finished or self.error:
+            return
+        try:
+            if not self.start_problems():
+                self._start(time.monotonic())
+        except LockstepAbortError as exc:
+            self.error = str(exc)
+            self.get_logger().error(self.error)
+
     def _tick(self) -> None:
         now = time.monotonic()
         if self.finished or self.error:
@@ -317,13 +339,7 @@ class LockstepClockNode(Node):
                 self._publish_grant(0)
                 problems = self.start_problems()
                 if not problems:
-                    self.started = True
-                    self._start_wall = self._last_advance = now
-                    self._publish_clock(0)
-                    self.grant_ns = min(self._window_ns, self._end_ns)
-                    self._grants = 1
-                    self._publish_grant(self.grant_ns)
-                    self.get_logger().info(f"lockstep started: {len(self._roster)} participants")
+                    self._start(now)
                 elif now - self._last_wait_log >= 1.0:
                     self._last_wait_log = now
                     self.get_logger().info("waiting to start: " + "; ".join(problems))

@@ -77,7 +77,10 @@ LOCKSTEP_QOS = QoSProfile(
 )
 """QoS of every lockstep endpoint: a burst of a whole lap must never be overwritten."""
 
-_HELLO_PERIOD_S = 0.1
+# Wall s between two hellos before the start. The run starts at the first hello after the
+# last endpoint has matched, so this is the start's latency (about 0.3 s at 0.1 s, measured over
+# the nodes of a reused loop); the timer is destroyed at the start.
+_HELLO_PERIOD_S = 0.02
 _WATCH_PERIOD_S = 0.5
 OWNER_SILENCE_S = 10.0
 """A participant aborts when the time owner, once heard, sends nothing for this long (wall s).
@@ -249,6 +252,8 @@ class LockstepParticipant:
                 # The promise before any input: lets the nodes downstream compute theirs.
                 self.promise_ns = max(self.promise_ns, int(self._initial_promise()))
                 self._publish_progress()
+        elif not self.started and self._grant_count == 1:
+            self._say_hello()  # ready as soon as the owner is heard, not a hello period later
         elif self.started:
             # The same grant again: the owner is checking that every node is alive. Answer.
             self._ack_wanted = True

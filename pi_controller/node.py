@@ -29,7 +29,6 @@ lockstep protocol (:mod:`ncs_lockstep.participant`); the command is sent at that
 from __future__ import annotations
 
 import math
-from array import array
 
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
@@ -39,6 +38,7 @@ from std_msgs.msg import Float64
 
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_nodekit.diagnostics import OK, WARN, Diagnostics, Report
+from ncs_nodekit.encoders import JointStateEncoder
 from ncs_nodekit.inputs import CheckedInput
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
@@ -96,7 +96,7 @@ class PIControllerNode(Node):
         # losing samples, and every lost measurement would change one integral increment.
         qos_out, qos_in = (LOCKSTEP_QOS, LOCKSTEP_QOS) if self._lockstep else (100, 100)
         self._pub = self.create_publisher(JointState, "controller/command", qos_out)
-        self._command_msg = JointState(name=["motor"])
+        self._command_encoder = JointStateEncoder("", ["motor"])
         self._measurement_input = CheckedInput(
             self, JointState, "controller/measurement", self._on_measurement, qos_in
         )
@@ -262,12 +262,8 @@ class PIControllerNode(Node):
         if not math.isfinite(u):  # defensive: the law never returns one, the motor must not see it
             self._invalid += 1
             return
-        # One message, reused (publish() serializes at once); an array effort skips the
-        # generated setter's per-element checks of a list.
-        cmd = self._command_msg
-        cmd.header.stamp = stamp
-        cmd.effort = array("d", (u,))
-        self._pub.publish(cmd)
+        # Serialized here, in one struct call: publish() hands bytes on as they are.
+        self._pub.publish(self._command_encoder.encode(stamp.sec, stamp.nanosec, (), (), (u,)))
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._command_topic, self._lockstep_party.now_ns)
         self._computed += 1

@@ -34,7 +34,6 @@ watchdog; each loss counts once and is logged), and when a storey's |x| exceeds
 
 from __future__ import annotations
 
-from array import array
 from collections import deque
 
 import numpy as np
@@ -48,6 +47,7 @@ from dc_motor_sim.watchdog import CommandWatchdog
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_lockstep.protocol import FOREVER_NS
 from ncs_nodekit.diagnostics import ERROR, OK, WARN, Diagnostics, Report
+from ncs_nodekit.encoders import AccelStampedEncoder, JointStateEncoder
 from ncs_nodekit.inputs import CheckedInput
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
@@ -120,9 +120,9 @@ class ShearFrameNode(Node):
             v0=check_initial(self._array("initial_velocity"), n, "initial_velocity"),
         )
         self._names = [f"storey_{i + 1}" for i in range(n)]
-        self._state_msg = JointState(name=self._names)
-        self._ground_msg = AccelStamped()
-        self._no_effort = array("d", [0.0] * n)
+        self._state_encoder = JointStateEncoder("", self._names)
+        self._ground_encoder = AccelStampedEncoder("")
+        self._no_effort = [0.0] * n
         self._actuator_name = self._names[self._actuator - 1]
         self._watchdog = CommandWatchdog(
             float(self.get_parameter("command_timeout").value), start_ns=now
@@ -322,22 +322,14 @@ class ShearFrameNode(Node):
         position = sample.position.tolist()
         self._peak_displacement = max(self._peak_displacement, max(map(abs, position)))
         sec, nanosec = divmod(now, 1_000_000_000)
-        # The two messages are reused: publish() serializes at once, and assigning arrays
-        # ("d", float64) skips the generated setters' per-element checks of lists (about
-        # 25 µs a sample). The names are set once, in __init__.
-        msg = self._state_msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = sec, nanosec
-        msg.position = array("d", position)
-        msg.velocity = array("d", sample.velocity.tolist())
-        effort = array("d", self._no_effort)
+        # Serialized here, one struct call each: publish() hands bytes on as they are.
+        effort = self._no_effort.copy()
         effort[self._actuator - 1] = sample.force
-        msg.effort = effort
-        ground = self._ground_msg
-        stamp = ground.header.stamp
-        stamp.sec, stamp.nanosec = sec, nanosec
-        ground.accel.linear.x = sample.ground_accel
-        self._state_pub.publish(msg)
+        state = self._state_encoder.encode(sec, nanosec, position, sample.velocity.tolist(), effort)
+        ground = self._ground_encoder.encode(
+            sec, nanosec, (sample.ground_accel, 0.0, 0.0), (0.0, 0.0, 0.0)
+        )
+        self._state_pub.publish(state)
         self._ground_pub.publish(ground)
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._state_topic, now)

@@ -33,7 +33,6 @@ sent at its input's instant.
 from __future__ import annotations
 
 import math
-from array import array
 from dataclasses import dataclass, fields
 
 from rcl_interfaces.msg import ParameterDescriptor, ParameterType, SetParametersResult
@@ -43,6 +42,7 @@ from sensor_msgs.msg import JointState
 
 from ncs_lockstep.participant import LOCKSTEP_QOS, LockstepParticipant
 from ncs_nodekit.diagnostics import OK, WARN, Diagnostics, Report
+from ncs_nodekit.encoders import JointStateEncoder
 from ncs_nodekit.inputs import CheckedInput
 from ncs_nodekit.main import LOCKSTEP_FAILURE, run_node, startup_failure
 from ncs_nodekit.params import declare_table, declare_time_mode
@@ -135,7 +135,7 @@ class StructureControllerNode(Node):
         )
         self._storey_names = [storey_name(c.storey) for c in channels]
         self._actuator_name = storey_name(p["actuator_storey"])
-        self._command_msg = JointState(name=[self._actuator_name])
+        self._command_encoder = JointStateEncoder("", [self._actuator_name])
         self._position_limit, self._velocity_limit = p["position_limit"], p["velocity_limit"]
         self._counts = [_Counts() for _ in channels]
         self._commands = 0
@@ -264,13 +264,9 @@ class StructureControllerNode(Node):
         self._publish(command)
 
     def _publish(self, command: Command) -> None:
-        # One message, reused (publish() serializes at once); an array effort skips the
-        # generated setter's per-element checks of a list.
-        msg = self._command_msg
-        stamp = msg.header.stamp
-        stamp.sec, stamp.nanosec = divmod(command.stamp_ns, 1_000_000_000)
-        msg.effort = array("d", (command.force,))
-        self._pub.publish(msg)
+        # Serialized here, in one struct call: publish() hands bytes on as they are.
+        sec, nanosec = divmod(command.stamp_ns, 1_000_000_000)
+        self._pub.publish(self._command_encoder.encode(sec, nanosec, (), (), (command.force,)))
         if self._lockstep_party is not None:
             self._lockstep_party.sent(self._command_topic, self._lockstep_party.now_ns)
         self._commands += 1
