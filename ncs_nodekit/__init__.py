@@ -9,7 +9,9 @@ codes); :mod:`~ncs_nodekit.table` (pure) describes parameters as a table;
 :mod:`~ncs_nodekit.qos` holds the QoS both ends of a latched topic use;
 :mod:`~ncs_nodekit.stamps` (pure) says which stamps a receiver trusts;
 :mod:`~ncs_nodekit.cdr` (pure) checks serialized bytes against a message type, and
-:mod:`~ncs_nodekit.inputs` subscribes through that check, counting what it drops.
+:mod:`~ncs_nodekit.inputs` subscribes through that check, counting what it drops;
+:mod:`~ncs_nodekit.fast_joint_state` decodes the loop's messages in one pass, and
+:mod:`~ncs_nodekit.encoders` (pure) serializes them in one call.
 
 This file imports nothing, so that the pure modules can be imported without rclpy.
 """
