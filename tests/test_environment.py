@@ -137,8 +137,12 @@ def test_the_profile_is_loopback_udp_only_without_data_sharing():
         addresses = [a.text for a in builtin.findall(f"{path}/p:locator/p:udpv4/p:address", _NS)]
         assert addresses == ["127.0.0.1"], path
     for kind in ("data_writer", "data_reader"):
-        default = profiles.find(f"p:{kind}[@is_default_profile='true']", _NS)
-        assert default.findtext("p:qos/p:data_sharing/p:kind", namespaces=_NS) == "OFF", kind
+        assert profiles.find(f"p:{kind}[@is_default_profile='true']", _NS) is not None, kind
+        # Every profile, the default and the ones named after a topic (which replace it for
+        # that topic's endpoints), keeps data sharing off.
+        for profile in profiles.findall(f"p:{kind}", _NS):
+            sharing = profile.findtext("p:qos/p:data_sharing/p:kind", namespaces=_NS)
+            assert sharing == "OFF", (kind, profile.get("profile_name"))
 
 
 def test_dds_environ_applies_the_run_variables_and_removes_the_others(monkeypatch, tmp_path):

@@ -81,6 +81,24 @@
         </heartbeatPeriod>
       </times>
     </data_writer>
+    <!-- The time owner's /clock (a profile named after a topic applies to its writers). The
+         run ends when the recorder has acknowledged the last /clock, which the writer learns
+         only from the acknowledgement of a heartbeat: with the default profile's 0.1 s that
+         took 20-100 ms of every run, every 0.01 s it takes 7-16 ms. /clock carries at most
+         100 messages a wall second, so its heartbeats cost nothing the loop would notice. -->
+    <data_writer profile_name="/clock">
+      <qos>
+        <data_sharing>
+          <kind>OFF</kind>
+        </data_sharing>
+      </qos>
+      <times>
+        <heartbeatPeriod>
+          <sec>0</sec>
+          <nanosec>10000000</nanosec>
+        </heartbeatPeriod>
+      </times>
+    </data_writer>
     <data_reader profile_name="ncs_testbed_reader" is_default_profile="true">
       <qos>
         <data_sharing>
