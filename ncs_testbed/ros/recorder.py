@@ -83,9 +83,8 @@ LOCKSTEP_TOPICS = (
 )
 # How often topics without a subscription yet are looked up in the graph, wall s. A lockstep
 # run starts only when the recorder has subscribed to every loop topic, and the other nodes'
-# publishers appear over a few hundred ms: the last one waits up to this long more. A look-up
-# is a few tens of µs, and topics without a publisher (/clock in a wall run) stay pending.
-_DISCOVERY_PERIOD_S = 0.02
+# publishers appear over a few hundred ms: at 0.2 s the last one waited up to 0.2 s more.
+_DISCOVERY_PERIOD_S = 0.05
 # After a write error: how long the node stays up to deliver its ERROR status, wall s.
 _FAILURE_GRACE_S = 0.5
 _DEPTH = 10000  # samples the reader may queue: 0.5 s at 20k msg/s, 10 s at 1 kHz

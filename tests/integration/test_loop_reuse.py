@@ -70,17 +70,43 @@ def other_motor_run(record: str):
     )
 
 
+# What the loop says of a node it replaced because it hung in rclpy after its run.
+STUCK = "did not end run"
+
+
+def reused(tmp_path, attempt):
+    """``attempt(folder)`` → (result, loop events); made once more if a node got stuck.
+
+    Now and then a node hangs inside rclpy while destroying its node after a run (about one
+    reused run in 50 to 100, docs/lockstep.md). The loop replaces it, by design, and the runs
+    after it are then not runs of a reused loop: such an attempt says nothing about reuse, so
+    it is made again, once. Any other event (a node that died) fails at once, and so does a
+    stuck node in the second attempt.
+    """
+    result, events = attempt(tmp_path / "attempt1")
+    if events and all(STUCK in e for e in events):
+        print(f"first attempt had a stuck node, made again: {events}")
+        result, events = attempt(tmp_path / "attempt2")
+    assert events == []
+    return result
+
+
 def test_the_kth_run_of_a_reused_motor_loop_equals_a_fresh_run(tmp_path):
-    loop = LockstepLoop(tmp_path / "loop")
-    try:
-        first = loop.run(other_motor_run(str(tmp_path / "r1" / "run.mcap")), tmp_path / "r1")
-        pids = [c.popen.pid for c in loop._group.children]
-        second = loop.run(jittery_spec(str(tmp_path / "r2" / "run.mcap")), tmp_path / "r2")
-        third = loop.run(jittery_spec(str(tmp_path / "r3" / "run.mcap")), tmp_path / "r3")
-        assert [c.popen.pid for c in loop._group.children] == pids
-        assert (loop.starts, loop.runs, loop.events) == (1, 3, [])
-    finally:
-        loop.close()
+    def attempt(folder):
+        loop = LockstepLoop(folder / "loop")
+        try:
+            first = loop.run(other_motor_run(str(folder / "r1" / "run.mcap")), folder / "r1")
+            pids = [c.popen.pid for c in loop._group.children]
+            second = loop.run(jittery_spec(str(folder / "r2" / "run.mcap")), folder / "r2")
+            third = loop.run(jittery_spec(str(folder / "r3" / "run.mcap")), folder / "r3")
+            if not loop.events:
+                assert [c.popen.pid for c in loop._group.children] == pids
+                assert (loop.starts, loop.runs) == (1, 3)
+            return (first, second, third), list(loop.events)
+        finally:
+            loop.close()
+
+    first, second, third = reused(tmp_path, attempt)
     fresh = run_lockstep(jittery_spec(str(tmp_path / "f" / "run.mcap")), tmp_path / "f")
     for r in (first, second, third, fresh):
         assert r.report["sim_time_s"] == pytest.approx(2.0)
@@ -120,10 +146,15 @@ def structure_spec(record: str, *, mu: float = 20.0, seed: int = 3) -> Structure
 
 
 def test_the_kth_run_of_a_reused_structure_loop_equals_a_fresh_run(tmp_path):
-    with reusing_loops(tmp_path / "loops") as pool:
-        run_lockstep(structure_spec(str(tmp_path / "r1.mcap"), mu=10.0, seed=8), tmp_path / "r1")
-        second = run_lockstep(structure_spec(str(tmp_path / "r2.mcap")), tmp_path / "r2")
-        assert (pool.starts, pool.events) == (1, [])
+    def attempt(folder):
+        with reusing_loops(folder / "loops") as pool:
+            run_lockstep(structure_spec(str(folder / "r1.mcap"), mu=10.0, seed=8), folder / "r1")
+            second = run_lockstep(structure_spec(str(folder / "r2.mcap")), folder / "r2")
+            if not pool.events:
+                assert pool.starts == 1
+            return second, list(pool.events)
+
+    second = reused(tmp_path, attempt)
     fresh = run_lockstep(structure_spec(str(tmp_path / "f.mcap")), tmp_path / "f")
     assert_same_recording(
         load(second.mcap, STRUCTURE_LOOP), load(fresh.mcap, STRUCTURE_LOOP), STRUCTURE_LOOP
@@ -224,17 +255,22 @@ def test_a_node_stuck_after_its_run_is_replaced(tmp_path, monkeypatch, node):
 def test_a_loop_outlives_the_thread_that_started_it(tmp_path):
     # A sweep's points run on threads that end with their search; the loop they started
     # must go on serving the next point's runs (a thread-bound death signal would stop it).
-    loop = LockstepLoop(tmp_path / "loop")
-    try:
-        first = threading.Thread(
-            target=loop.run, args=(jittery_spec(str(tmp_path / "r1.mcap")), tmp_path / "r1")
-        )
-        first.start()
-        first.join()
-        time.sleep(1.0)
-        assert loop._group.failed() is None
-        second = loop.run(jittery_spec(str(tmp_path / "r2.mcap")), tmp_path / "r2")
-        assert second.report["sim_time_s"] == pytest.approx(2.0)
-        assert (loop.starts, loop.runs, loop.events) == (1, 2, [])
-    finally:
-        loop.close()
+    def attempt(folder):
+        loop = LockstepLoop(folder / "loop")
+        try:
+            first = threading.Thread(
+                target=loop.run, args=(jittery_spec(str(folder / "r1.mcap")), folder / "r1")
+            )
+            first.start()
+            first.join()
+            time.sleep(1.0)
+            assert loop._group.failed() is None
+            second = loop.run(jittery_spec(str(folder / "r2.mcap")), folder / "r2")
+            assert second.report["sim_time_s"] == pytest.approx(2.0)
+            if not loop.events:
+                assert (loop.starts, loop.runs) == (1, 2)
+            return None, list(loop.events)
+        finally:
+            loop.close()
+
+    reused(tmp_path, attempt)
