@@ -32,6 +32,7 @@ Run: ``.venv/bin/python benchmarks/bench_dds_floor.py [--layout motor|structure]
 from __future__ import annotations
 
 import argparse
+import json
 import statistics
 import subprocess
 import sys
@@ -165,7 +166,7 @@ def one_run(layout: str, burst: int, laps: int, sink: bool, domain: int) -> tupl
             for spec in specs:
                 procs.append(
                     subprocess.Popen(
-                        [sys.executable, "-c", _NODE, __import__("json").dumps(spec)], env=env,
+                        [sys.executable, "-c", _NODE, json.dumps(spec)], env=env,
                         stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                     )
                 )  # fmt: skip

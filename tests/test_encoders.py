@@ -42,7 +42,11 @@ def bits(values) -> bytes:
 
 
 def agrees_but_in_padding(ours: bytes, reference: bytes) -> bool:
-    """``ours`` is ``reference`` (up to its length) except at bytes ``ours`` has as zero."""
+    """``ours`` is ``reference`` (up to its length) except at bytes ``ours`` has as zero.
+
+    ``serialize_message`` returns 8 bytes more than the wire carries (its buffer's end), hence
+    "up to its length"; the wire's own length is checked in the DDS test.
+    """
     return len(reference) >= len(ours) and all(
         a == b or a == 0 for a, b in zip(ours, reference, strict=False)
     )
