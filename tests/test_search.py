@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from ncs_testbed.experiments.search import SearchError, find_zero_crossing
@@ -84,6 +84,11 @@ def test_bad_guess_is_refused():
     slope=st.floats(5.0, 500.0),
     workers=st.integers(1, 2),
 )
+# A saturating σ whose guard pair landed outside the bracket: the estimate then did not move,
+# which is no evidence of convergence (it stopped 1.1e-6 off).
+@example(root=0.28125, offset=0.23828125, slope=324.0, workers=2)
+# A run exactly on the root (σ = 0 is on neither side of a bracket).
+@example(root=0.0625, offset=0.0, slope=5.0, workers=1)
 def test_any_smooth_monotone_crossing_is_found(root, offset, slope, workers):
     """From a guess up to 30 % off, with slopes over two decades: found within 1e-6."""
     f = sigma_like(root=root, slope=slope, curvature=0.0)

@@ -13,9 +13,11 @@ use the workers it is given: evaluations come in batches that run side by side.
    signs differ or the bounds are reached.
 2. **Secant.** Between the closest pair of opposite signs, the secant (linear interpolation of σ)
    gives the next τ. With two or more workers, two points astride it are evaluated instead, a
-   tenth of the last step apart, so that the next bracket is tight whichever way it errs.
-3. **Stop** when two successive estimates agree to ``rtol`` (relative), when the bracket is
-   no wider than ``rtol`` times the estimate, or when the evaluations run out. The answer is
+   tenth of the last step apart and both inside the bracket, so that the next bracket is tight
+   whichever way it errs.
+3. **Stop** when two successive estimates agree to ``rtol`` (relative) across a round that
+   narrowed the bracket, when the bracket is no wider than ``rtol`` times the estimate, when a
+   run lands on σ = 0 exactly, or when the evaluations run out. The answer is
    the secant root of the final bracket; its bracket is reported with it.
 
 σ(τ) is smooth near the crossing (a simple root pair crossing the axis), so once bracketed the
@@ -144,13 +146,20 @@ def find_zero_crossing(
         if workers >= 2:
             # Two points astride the estimate, a fraction of the last move apart: the next
             # bracket is then tight whichever way the estimate errs.
+            # Points outside the bracket tell nothing new: the pair stays inside it.
+            lo0, hi0 = before[0][0], before[1][0]
             step = max(frac * moved, 2 * rtol * estimate)
-            batch = [estimate - step, estimate + step]
+            step = min(step, 0.5 * (estimate - lo0), 0.5 * (hi0 - estimate))
+            batch = [estimate - step, estimate + step] if step > 0 else [estimate]
         else:
             batch = [estimate]
+        evaluated = len(points)
         run(batch[: max_evaluations - len(points)])
         after = bracket()
-        if after is None:  # a σ of exactly 0 or a non-monotone σ: keep what is known
+        if zero := [t for t, s in points[evaluated:] if s == 0]:  # landed on the root
+            estimate, converged = zero[0], True
+            break
+        if after is None:  # a non-monotone σ: keep what is known
             break
         lo, hi = after
         if workers >= 2 and not batch[0] <= lo[0] < hi[0] <= batch[-1]:
@@ -165,7 +174,8 @@ def find_zero_crossing(
         new = _secant(lo_w, hi_w)
         moved = abs(new - estimate)
         estimate = new
-        if moved <= rtol * abs(new) or narrow(new):
+        # Successive estimates agreeing mean something only if the bracket moved in between.
+        if (moved <= rtol * abs(new) and after != before) or narrow(new):
             converged = True
             break
     a, b = bracket() or (None, None)
