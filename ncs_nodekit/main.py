@@ -38,6 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from ncs_lockstep.streams import LockstepError
 from ncs_nodekit.inputs import destroy_inputs
 from ncs_nodekit.serve import serve_node, serving
+from ncs_nodekit.stop import Stop
 
 __all__ = [
     "LOCKSTEP_FAILURE",
@@ -135,7 +136,7 @@ def run_node(
             ),
         )  # fmt: skip
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop = threading.Event()
+    stop = Stop()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _run_once(name, factory, failures, spin, finish, stop, {})
@@ -144,6 +145,10 @@ def run_node(
         if restore_signals:
             for s, handler in previous.items():
                 signal.signal(s, handler)
+
+
+def _nothing() -> None:
+    pass
 
 
 def _run_once(
@@ -159,10 +164,15 @@ def _run_once(
     caught = tuple(e for f in failures for e in f.errors)
     node = None
     executor = None
+    unwake: Callable[[], None] = lambda: None  # noqa: E731
     try:
         node = factory(**node_kwargs)
         executor = EventsExecutor()
         executor.add_node(node)
+        if isinstance(stop, Stop):
+            # An idle node would see the stop only at the end of its spin step's timeout. A
+            # task posted from another thread ends the executor's wait (its wake() does not).
+            unwake = stop.add_waker(lambda: executor.create_task(_nothing))
         code = (spin or spin_until_stopped)(node, executor, stop)
         return 0 if code is None else int(code)
     except caught as exc:
@@ -170,9 +180,9 @@ def _run_once(
         print(f"{name}: {failure.label}: {exc}", file=sys.stderr)
         return failure.code
     finally:
+        unwake()
         # The executor stops before the node's entities are destroyed, as rclpy's own helpers
-        # do; destroyed first, they were finalized inside its shutdown, which now and then
-        # deadlocked there (a launcher replaces a node stuck here: ncs_testbed.ros.lockstep_loop).
+        # do: destroyed first, they would be finalized inside its shutdown.
         if node is not None and finish is not None:
             finish(node)
         if executor is not None:

@@ -10,8 +10,16 @@ all of its state from its parameters when it is constructed, so a node construct
 the next run's arguments is, bit for bit, the node a fresh process would construct; a
 ``cleanup`` transition would have to reset every field of every node by hand, and one field
 forgotten would make a run depend on the one before it. What is kept across runs is what costs
-the time: the process with its imports and its rclpy context (one DDS participant, already
-discovered by the others).
+the time: the process with its imports, its rclpy context, and its DDS participant, already
+discovered by the others.
+
+The participant lives as long as a node of the context does (rmw_fastrtps creates it with the
+first node and deletes it with the last), so the process keeps a hidden node of its own, with
+no endpoints but the graph's, for as long as it serves. Without it, every run would delete the
+participant and make a new one: the other processes would discover it again at every start, and
+deleting it can spin for good in Fast DDS 2.14 (``DomainParticipant::set_listener`` with its
+default timeout, waiting for a discovery callback it keeps from finishing: eProsima/Fast-DDS
+issue 6513), which the other processes' entities ending at the same moment make likely.
 
 The protocol, one JSON object per line on the process's standard input (only when the
 environment variable :data:`SERVE_ENV` is ``1``; ``ros2 run`` never sets it):
@@ -41,6 +49,8 @@ import threading
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
+
+from ncs_nodekit.stop import Stop
 
 __all__ = ["SERVE_ENV", "serve_node", "serving"]
 
@@ -85,7 +95,7 @@ class _Commands:
         self.close()
 
     def begin(self, run: int) -> threading.Event:
-        stop = threading.Event()
+        stop = Stop()
         with self._lock:
             self.current = (run, stop)
             if self.closed.is_set():
@@ -126,6 +136,7 @@ def serve_node(
     from rclpy.signals import SignalHandlerOptions
 
     rclpy.init(args=[name, *init_args], signal_handler_options=SignalHandlerOptions.NO)
+    participant = _keep_participant()
     commands = _Commands()
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     previous = {
@@ -142,6 +153,21 @@ def serve_node(
             _write_done(Path(cmd["done"]), run, code)
         return 0
     finally:
+        participant.destroy_node()
         rclpy.try_shutdown()
         for s, handler in previous.items():
             signal.signal(s, handler)
+
+
+def _keep_participant() -> Any:
+    """A hidden node (its name starts with ``_``) that holds the process's DDS participant."""
+    from rclpy.node import Node
+    from rclpy.parameter import Parameter
+
+    return Node(
+        f"_serve_{os.getpid()}",
+        use_global_arguments=False,
+        enable_rosout=False,
+        start_parameter_services=False,
+        parameter_overrides=[Parameter("start_type_description_service", value=False)],
+    )

@@ -51,8 +51,7 @@ __all__ = ["LockstepLoop", "LoopPool", "active_pool", "keep_loops", "reusing_loo
 _POLL_S = 0.02
 RECORDER = "recorder"
 # Wall s for every node to end its run once told (the recorder closes its file): 0.1 s is
-# usual. A node past it is stuck (destroying a node deadlocks in rclpy now and then) and is
-# replaced, and the run repeated.
+# usual. A node past it is stuck and is replaced (after the run, or with the run repeated).
 _END_GRACE_S = 8.0
 
 

@@ -8,6 +8,8 @@
 - A node killed with SIGKILL during a run is detected, the loop's processes are started again
   and the run is repeated, and the event is kept; a node that died between runs is replaced
   before the next run. Neither hangs, and the killed nodes map no Fast DDS shared memory.
+- Each process keeps its DDS participant across its runs (a fresh node each run, in the same
+  participant), so that no participant is deleted and discovered again between runs.
 - A node that is stuck after its run ended (frozen with SIGSTOP) is replaced: after the run
   when the run is complete, and with the run repeated when the stuck one is the recorder;
   where it was stuck is written to its log.
@@ -29,11 +31,13 @@ from ncs_testbed.recording.arrays import load
 from ncs_testbed.ros import lockstep_loop
 from ncs_testbed.ros.lockstep_loop import LockstepLoop, reusing_loops
 from ncs_testbed.ros.lockstep_run import run_lockstep
+from ncs_testbed.ros.session import dds_environ
 from ncs_testbed.spec import RelaySpec
 from ncs_testbed.structure_spec import StructureSpec
 
 from .helpers import fast_dds_shm_mapped
 from .test_lockstep import LOOP, jittery_spec
+from .test_lockstep_clock import _child_env
 
 pytestmark = pytest.mark.integration
 
@@ -77,11 +81,11 @@ STUCK = "did not end run"
 def reused(tmp_path, attempt):
     """``attempt(folder)`` → (result, loop events); made once more if a node got stuck.
 
-    Now and then a node hangs inside rclpy while destroying its node after a run (about one
-    reused run in 50 to 100, docs/lockstep.md). The loop replaces it, by design, and the runs
-    after it are then not runs of a reused loop: such an attempt says nothing about reuse, so
-    it is made again, once. Any other event (a node that died) fails at once, and so does a
-    stuck node in the second attempt.
+    A node that hangs after its run is replaced by the loop, by design, and the runs after it
+    are then not runs of a reused loop: such an attempt says nothing about reuse, so it is made
+    again, once. (The one hang seen, in the deletion of a DDS participant, no longer happens
+    between runs: test_each_process_keeps_its_participant_across_runs.) Any other event (a
+    node that died) fails at once, and so does a stuck node in the second attempt.
     """
     result, events = attempt(tmp_path / "attempt1")
     if events and all(STUCK in e for e in events):
@@ -202,6 +206,56 @@ def test_a_node_killed_during_a_run_restarts_the_loop_and_the_run_is_repeated(tm
     finally:
         loop.close()
     assert not mapped, f"the loop's nodes map Fast DDS shared memory: {sorted(mapped)}"
+
+
+def test_each_process_keeps_its_participant_across_runs(tmp_path):
+    # A publisher's GID is its participant's GUID prefix (12 bytes) and its own entity id: the
+    # motor's /motor/state publisher is a new one each run, in the same participant.
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.node import Node
+    from rclpy.signals import SignalHandlerOptions
+
+    loop = LockstepLoop(tmp_path / "loop")
+    seen: dict[int, set[bytes]] = {}
+    run_number = [0]
+    done = threading.Event()
+    context = Context()
+    try:
+        loop.run(jittery_spec(str(tmp_path / "r1.mcap")), tmp_path / "r1")
+        assert loop.events == []
+        with dds_environ(_child_env(loop._group.children[0].popen.pid)):
+            rclpy.init(context=context, signal_handler_options=SignalHandlerOptions.NO)
+            observer = Node("gid_observer", context=context, enable_rosout=False)
+
+        def watch() -> None:
+            while not done.is_set():
+                for info in observer.get_publishers_info_by_topic("/motor/state"):
+                    if info.node_name == "dc_motor_sim":
+                        seen.setdefault(run_number[0], set()).add(bytes(info.endpoint_gid))
+                time.sleep(0.01)
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        for k in (2, 3):
+            run_number[0] = k
+            loop.run(jittery_spec(str(tmp_path / f"r{k}.mcap")), tmp_path / f"r{k}")
+            time.sleep(0.2)  # the graph update of the run's end reaches the observer
+        done.set()
+        watcher.join(5)
+        assert loop.events == []
+        assert loop.starts == 1
+    finally:
+        done.set()
+        loop.close()
+        rclpy.try_shutdown(context=context)
+    # The gid seen in a run may linger briefly into the next one's number: the runs' sets
+    # together hold exactly two publishers, one participant.
+    gids = seen.get(2, set()) | seen.get(3, set())
+    assert seen.get(2), seen
+    assert seen.get(3), seen
+    assert len(gids) == 2, f"one /motor/state publisher per run expected: {sorted(gids)}"
+    assert len({g[:12] for g in gids}) == 1, "the motor's participant changed between runs"
 
 
 @pytest.mark.parametrize("node", ["pi_controller", "recorder"])

@@ -1,0 +1,47 @@
+"""The event that ends a node's spin, and wakes the executor waiting in it when it is set.
+
+A node spins in ``spin_once`` steps with a timeout, and checks its stop event between them. Set
+from another thread (a signal handler, the serve protocol's reader), the event alone is seen
+only when the step's timeout runs out: up to the whole timeout later, for an idle node. A
+:class:`Stop` also calls the wakers registered on it (a task posted to the executor), so
+that the executor returns at once.
+"""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+__all__ = ["Stop"]
+
+
+class Stop(threading.Event):
+    """A :class:`threading.Event` that calls its wakers when it is set."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._lock = threading.Lock()
+        self._wakers: list[Callable[[], None]] = []
+
+    def set(self) -> None:
+        """Set the event, then call every registered waker (under a lock: see add_waker)."""
+        super().set()
+        with self._lock:
+            for wake in self._wakers:
+                wake()
+
+    def add_waker(self, wake: Callable[[], None]) -> Callable[[], None]:
+        """Register ``wake``; returns the function that unregisters it.
+
+        Once the returned function has returned, ``wake`` is not running and is never called
+        again, so what it wakes may then be destroyed.
+        """
+        with self._lock:
+            self._wakers.append(wake)
+
+        def remove() -> None:
+            with self._lock:
+                if wake in self._wakers:
+                    self._wakers.remove(wake)
+
+        return remove
