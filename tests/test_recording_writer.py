@@ -423,3 +423,19 @@ def test_message_appender_writes_the_bytes_mcap_writes(tmp_path, monkeypatch):
     slow = record(tmp_path / "slow" / "run.mcap", fast=False)
     assert len(fast) > 5000
     assert fast == slow
+
+
+def test_parsed_qos_profiles_are_the_callers_own():
+    # The texts and their parses are kept between calls: what a caller gets must be a copy.
+    from ncs_testbed.recording.qos import offered_qos_profiles_yaml, parse_offered_qos_profiles
+
+    profile = {"history": 1, "depth": 10, "reliability": 1, "durability": 2}
+    text = offered_qos_profiles_yaml([profile])
+    assert offered_qos_profiles_yaml([dict(profile)]) == text
+    first = parse_offered_qos_profiles(text)
+    first[0]["depth"] = 99
+    first[0]["deadline"]["sec"] = -1
+    again = parse_offered_qos_profiles(text)
+    assert again[0]["depth"] == 10
+    assert again[0]["deadline"]["sec"] == 0
+    assert offered_qos_profiles_yaml([{**profile, "depth": 11}]) != text

@@ -50,6 +50,8 @@ does, ``deadline: {sec, nsec}`` (so a parsed profile can be written back). An rc
 
 from __future__ import annotations
 
+import copy
+import functools
 import operator
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -253,6 +255,26 @@ def offered_qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     data = [normalize_profile(profile) for profile in profiles]
     if not data:
         return "[]"
+    return _dump(tuple(_frozen(d) for d in data))
+
+
+def _frozen(value: Any) -> Any:
+    if isinstance(value, dict):
+        return tuple((k, _frozen(v)) for k, v in value.items())
+    return value
+
+
+def _thawed(value: Any) -> Any:
+    if isinstance(value, tuple):
+        return {k: _thawed(v) for k, v in value}
+    return value
+
+
+# A recorder registers the same few topics with the same profiles run after run (and PyYAML
+# costs milliseconds a text): the texts are kept, keyed by the normalized profiles.
+@functools.lru_cache(maxsize=256)
+def _dump(frozen: tuple) -> str:
+    data = [_thawed(p) for p in frozen]
     # Block style, keys in rosbag2's order, two-space indentation: what yaml-cpp's emitter
     # writes for YAML::Dump, so the text also reads the same to a person comparing bags.
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False, indent=2, width=1 << 16)
@@ -274,6 +296,11 @@ def parse_offered_qos_profiles(text: str) -> list[dict[str, Any]]:
     """
     if not text or not text.strip():
         return []
+    return copy.deepcopy(_parse(text))  # a copy: the caller may change what it gets
+
+
+@functools.lru_cache(maxsize=256)
+def _parse(text: str) -> list[dict[str, Any]]:
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as exc:
