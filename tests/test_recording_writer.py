@@ -5,6 +5,8 @@ import math
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -22,7 +24,7 @@ from ncs_testbed.recording.qos import (
 )
 from ncs_testbed.recording.reader import read_report
 from ncs_testbed.recording.schema import RecordingError, message_definition, type_hash
-from ncs_testbed.recording.writer import BagWriter
+from ncs_testbed.recording.writer import BagWriter, _Dumper, bag_metadata_yaml
 
 INF = 2**63 - 1
 INF_SPLIT = {"sec": 9223372036, "nsec": 854775807}
@@ -439,3 +441,36 @@ def test_parsed_qos_profiles_are_the_callers_own():
     assert again[0]["depth"] == 10
     assert again[0]["deadline"]["sec"] == 0
     assert offered_qos_profiles_yaml([{**profile, "depth": 11}]) != text
+
+
+_SCALARS = (
+    st.integers(0, 2**64 - 1)
+    | st.booleans()
+    | st.text(max_size=12)
+    | st.sampled_from(["7000000000000000000001", "- history: keep_last\n  depth: 10", ""])
+)
+_TREES = st.recursive(
+    _SCALARS,
+    lambda inner: (
+        st.lists(inner, max_size=3)
+        | st.dictionaries(st.text(min_size=1, max_size=6), inner, max_size=3)
+    ),
+    max_leaves=12,
+)
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.dictionaries(st.text(min_size=1, max_size=8), _TREES, max_size=5), st.integers(0, 2**64 - 1)
+)
+def test_bag_metadata_text_is_pyyamls_for_any_metadata(metadata, count):
+    # The text comes from a template kept per shape; it must be PyYAML's own text, for the
+    # first metadata of a shape and for the next one with other numbers in it.
+    def direct(md):
+        return yaml.dump(
+            md, Dumper=_Dumper, sort_keys=False, default_flow_style=False, width=1 << 16
+        )
+
+    assert bag_metadata_yaml(metadata) == direct(metadata)
+    other = {**metadata, "message_count": count}
+    assert bag_metadata_yaml(other) == direct(other)

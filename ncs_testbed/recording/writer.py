@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import contextlib
 import errno
+import functools
 import operator
 import os
+import re
 import struct
 import time
 from collections.abc import Iterator, Mapping, Sequence
@@ -178,9 +180,65 @@ class _Dumper(yaml.SafeDumper):
 
 
 def bag_metadata_yaml(metadata: Mapping[str, Any]) -> str:
-    """YAML text of a BagMetadata mapping, in yaml-cpp's block layout (keys in given order)."""
+    """YAML text of a BagMetadata mapping, in yaml-cpp's block layout (keys in given order).
+
+    The text is PyYAML's, made once per shape: a recorder writes the same topics with other
+    counts and times run after run, and the emitter costs tens of ms for a loop's topics. The
+    integers are emitted as placeholders of one width (plain scalars, so their own width
+    changes nothing else in the text) and put in afterwards.
+    """
+    numbers: list[int] = []
+    try:
+        shape = _shape(dict(metadata), numbers)
+    except _NoShapeError:  # a text that looks like a placeholder, or an odd integer
+        return _dump_metadata(dict(metadata))
+    template = _metadata_template(shape)
+    return _PLACEHOLDER.sub(lambda m: str(numbers[int(m.group(1))]), template)
+
+
+# 22 digits: longer than any count or time in ns a bag holds (below 2**64, 20 digits).
+_PLACEHOLDER_BASE = 7 * 10**21
+_PLACEHOLDER = re.compile(r"\b7000000000000000000(\d{3})\b")
+
+
+class _NoShapeError(Exception):
+    pass
+
+
+def _shape(value: Any, numbers: list[int]) -> Any:
+    """``value`` as a hashable tree with every int replaced by its placeholder (in order)."""
+    if isinstance(value, str):
+        if _PLACEHOLDER.search(value):
+            raise _NoShapeError
+        return value
+    if isinstance(value, bool) or not isinstance(value, (int, Mapping, list, tuple)):
+        return value
+    if isinstance(value, int):
+        if not 0 <= value < 2**64 or len(numbers) >= 1000:
+            raise _NoShapeError
+        numbers.append(value)
+        return _PLACEHOLDER_BASE + len(numbers) - 1
+    if isinstance(value, Mapping):
+        return ("map", tuple((k, _shape(v, numbers)) for k, v in value.items()))
+    return ("seq", tuple(_shape(v, numbers) for v in value))
+
+
+def _unshape(value: Any) -> Any:
+    if isinstance(value, tuple) and len(value) == 2 and value[0] == "map":
+        return {k: _unshape(v) for k, v in value[1]}
+    if isinstance(value, tuple) and len(value) == 2 and value[0] == "seq":
+        return [_unshape(v) for v in value[1]]
+    return value
+
+
+@functools.lru_cache(maxsize=64)
+def _metadata_template(shape: tuple) -> str:
+    return _dump_metadata(_unshape(shape))
+
+
+def _dump_metadata(metadata: dict[str, Any]) -> str:
     return yaml.dump(
-        dict(metadata), Dumper=_Dumper, sort_keys=False, default_flow_style=False, width=1 << 16
+        metadata, Dumper=_Dumper, sort_keys=False, default_flow_style=False, width=1 << 16
     )
 
 
