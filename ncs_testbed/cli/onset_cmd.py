@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
 import sys
+import threading
 from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
@@ -17,6 +19,7 @@ from ncs_testbed.cli.values import bounded, positive, positive_count
 from ncs_testbed.experiments.capacity import default_workers
 from ncs_testbed.experiments.onset import OnsetError, find_onset, predictions, with_duration
 from ncs_testbed.experiments.runner import RunSettings
+from ncs_testbed.ros.lockstep_loop import reusing_loops
 from ncs_testbed.ros.lockstep_run import LockstepRunError
 from ncs_testbed.ros.netns import netns_prefix
 from pi_controller.law import INTEGRATORS
@@ -149,20 +152,29 @@ def run(args: argparse.Namespace) -> int:
     if settings.time_mode == "wall":
         return _run_wall(args, settings, out)
     workers = args.workers or default_workers()
-    try:
-        result = find_onset(
-            settings,
-            out,
-            workers=workers,
-            rtol=args.rtol,
-            max_runs=args.max_runs or 10,
-            extras=not args.no_figures,
-            reuse=not args.fresh_processes,
-        )
-    except (OnsetError, LockstepRunError, RuntimeError) as exc:
-        print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
-        return 1
-    files = write_onset_report(result, out) if not args.no_figures else {}
+    with contextlib.ExitStack() as loops:
+        # The search's pool of loops, opened here so that its processes end while the report
+        # is drawn (ending needs only their end of input, and the report none of them).
+        pool = None if args.fresh_processes else loops.enter_context(reusing_loops(out / "loops"))
+        try:
+            result = find_onset(
+                settings,
+                out,
+                workers=workers,
+                rtol=args.rtol,
+                max_runs=args.max_runs or 10,
+                extras=not args.no_figures,
+                reuse=not args.fresh_processes,
+            )
+        except (OnsetError, LockstepRunError, RuntimeError) as exc:
+            print(f"ncs-testbed onset: error: {exc}", file=sys.stderr)
+            return 1
+        closer = threading.Thread(target=pool.close, name="close-loops") if pool else None
+        if closer is not None:
+            closer.start()
+        files = write_onset_report(result, out) if not args.no_figures else {}
+        if closer is not None:
+            closer.join()
     d = result.as_dict()
     emit_result(d, files, args.json, lambda: _as_text(d, out))
     return 0
