@@ -157,22 +157,21 @@ def _run_once(
     failures: Sequence[Failure],
     spin: SpinFunction | None,
     finish: Callable[[N], None] | None,
-    stop: threading.Event,
+    stop: Stop,
     node_kwargs: dict[str, Any],
 ) -> int:
     """Construct the node, spin it until it ends or ``stop`` is set, destroy it: the exit code."""
     caught = tuple(e for f in failures for e in f.errors)
     node = None
     executor = None
-    unwake: Callable[[], None] = lambda: None  # noqa: E731
+    unwake: Callable[[], None] = _nothing
     try:
         node = factory(**node_kwargs)
         executor = EventsExecutor()
         executor.add_node(node)
-        if isinstance(stop, Stop):
-            # An idle node would see the stop only at the end of its spin step's timeout. A
-            # task posted from another thread ends the executor's wait (its wake() does not).
-            unwake = stop.add_waker(lambda: executor.create_task(_nothing))
+        # An idle node would see the stop only at the end of its spin step's timeout. A task
+        # posted from another thread ends the executor's wait (its wake() does not).
+        unwake = stop.add_waker(lambda: executor.create_task(_nothing))
         code = (spin or spin_until_stopped)(node, executor, stop)
         return 0 if code is None else int(code)
     except caught as exc:

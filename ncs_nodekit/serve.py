@@ -74,7 +74,7 @@ class _Commands:
 
     def __init__(self) -> None:
         self.runs: queue.Queue[dict[str, Any] | None] = queue.Queue()
-        self.current: tuple[int, threading.Event] | None = None
+        self.current: tuple[int, Stop] | None = None
         self.closed = threading.Event()
         self._lock = threading.Lock()
         threading.Thread(target=self._read, name="serve-stdin", daemon=True).start()
@@ -94,7 +94,7 @@ class _Commands:
                 self.runs.put(cmd)
         self.close()
 
-    def begin(self, run: int) -> threading.Event:
+    def begin(self, run: int) -> Stop:
         stop = Stop()
         with self._lock:
             self.current = (run, stop)
@@ -117,7 +117,7 @@ class _Commands:
 
 def serve_node(
     name: str,
-    one_run: Callable[[list[str], threading.Event], int],
+    one_run: Callable[[list[str], Stop], int],
     init_args: Sequence[str] = (),
 ) -> int:
     """Serve runs until the end of input or a signal; returns the process's exit code (0).

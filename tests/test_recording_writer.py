@@ -429,8 +429,6 @@ def test_message_appender_writes_the_bytes_mcap_writes(tmp_path, monkeypatch):
 
 def test_parsed_qos_profiles_are_the_callers_own():
     # The texts and their parses are kept between calls: what a caller gets must be a copy.
-    from ncs_testbed.recording.qos import offered_qos_profiles_yaml, parse_offered_qos_profiles
-
     profile = {"history": 1, "depth": 10, "reliability": 1, "durability": 2}
     text = offered_qos_profiles_yaml([profile])
     assert offered_qos_profiles_yaml([dict(profile)]) == text

@@ -145,8 +145,8 @@ def find_zero_crossing(
         before = bracket()
         if workers >= 2:
             # Two points astride the estimate, a fraction of the last move apart: the next
-            # bracket is then tight whichever way the estimate errs.
-            # Points outside the bracket tell nothing new: the pair stays inside it.
+            # bracket is then tight whichever way the estimate errs. Points outside the
+            # bracket tell nothing new, so the pair stays inside it.
             lo0, hi0 = before[0][0], before[1][0]
             step = max(frac * moved, 2 * rtol * estimate)
             step = min(step, 0.5 * (estimate - lo0), 0.5 * (hi0 - estimate))

@@ -52,6 +52,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import json
 import operator
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -255,26 +256,15 @@ def offered_qos_profiles_yaml(profiles: Sequence[Mapping[str, Any]]) -> str:
     data = [normalize_profile(profile) for profile in profiles]
     if not data:
         return "[]"
-    return _dump(tuple(_frozen(d) for d in data))
-
-
-def _frozen(value: Any) -> Any:
-    if isinstance(value, dict):
-        return tuple((k, _frozen(v)) for k, v in value.items())
-    return value
-
-
-def _thawed(value: Any) -> Any:
-    if isinstance(value, tuple):
-        return {k: _thawed(v) for k, v in value}
-    return value
+    return _dump(json.dumps(data))
 
 
 # A recorder registers the same few topics with the same profiles run after run (and PyYAML
-# costs milliseconds a text): the texts are kept, keyed by the normalized profiles.
+# costs milliseconds a text): the texts are kept, keyed by the normalized profiles' JSON (which
+# keeps their key order, names and integers).
 @functools.lru_cache(maxsize=256)
-def _dump(frozen: tuple) -> str:
-    data = [_thawed(p) for p in frozen]
+def _dump(key: str) -> str:
+    data = json.loads(key)
     # Block style, keys in rosbag2's order, two-space indentation: what yaml-cpp's emitter
     # writes for YAML::Dump, so the text also reads the same to a person comparing bags.
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=False, indent=2, width=1 << 16)
