@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from dc_motor_sim.presets import get_motor
+from ncs_testbed.experiments.quality_runs import quality_run_length
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings, run_at_delay
 from ncs_testbed.experiments.search import SearchError, ZeroCrossing, find_zero_crossing
 from ncs_testbed.margins.characteristic import loop_equation
@@ -193,9 +194,21 @@ def find_onset(
     # ask for the same delay twice (with --rtol 0, or a repeat twice as long).
     numbers = itertools.count(1)
 
-    def plain(delay: float, suffix: str = "") -> RunOutcome:
+    def plain(delay: float, suffix: str = "", length: float | None = None) -> RunOutcome:
         folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns{suffix}"
+        if length is not None:
+            return run_at_delay(replace(settings, duration=length), delay, folder)
         return run_at_delay(settings.longer(2.0) if suffix else settings, delay, folder)
+
+    def for_quality(delay: float) -> RunOutcome:
+        # As long as the model says the response takes to settle and be judged; a record
+        # that has not settled after all is made again at the full length.
+        length = quality_run_length(settings, delay)
+        if length < settings.duration:
+            out = plain(delay, length=length)
+            if out.quality is not None and out.quality.settled:
+                return out
+        return plain(delay)
 
     def one(delay: float) -> RunOutcome:
         out = plain(delay)
@@ -232,10 +245,10 @@ def find_onset(
         extra: list[RunOutcome] = []
         if extras:
             tau_star = prediction["tau_star"]
-            delays = [f * tau_star for f in THREE_DELAYS]
-            delays += [f * crossing.root for f in QUALITY_DELAYS]
             # Runs for the figures only: their fit may be rejected (a well-damped response).
-            extra = list(pool.map(plain, delays))
+            jobs = [(plain, f * tau_star) for f in THREE_DELAYS]
+            jobs += [(for_quality, f * crossing.root) for f in QUALITY_DELAYS]
+            extra = list(pool.map(lambda job: job[0](job[1]), jobs))
     except SearchError as exc:
         raise OnsetError(str(exc)) from None
     finally:

@@ -126,6 +126,27 @@ def _markdown(result: OnsetResult, d: dict, files: dict[str, Path]) -> str:
             f"| {r.delay * 1e3:.6f} | {r.fit.sigma:+.6f} | {r.fit.omega:.4f} | "
             f"{r.fit.quality:.6f} | `{Path(r.mcap).parent.name}/run.mcap` |"
         )
+    if result.extra_runs:
+        lines += [
+            "",
+            "## Figure runs",
+            "",
+            "The quality runs end one judging tail after the loop's exact model is steady to "
+            "0.1 % of the step (`ncs_testbed/experiments/quality_runs.py`), at most the search's "
+            "length; one whose recording has not settled is made again at the full length.",
+            "",
+            "| τ (ms) | length (s) | settled | overshoot (%) | recording |",
+            "|---|---|---|---|---|",
+        ]
+        for r in result.extra_runs:
+            q = r.quality
+            length = "" if r.duration is None else f"{r.duration:.3f}"
+            settled = "" if q is None else ("yes" if q.settled else "no")
+            over = "" if q is None else f"{q.overshoot:.3f}"
+            lines.append(
+                f"| {r.delay * 1e3:.6f} | {length} | {settled} | {over} | "
+                f"`{Path(r.mcap).parent.name}/run.mcap` |"
+            )
     lines += ["", "## Figures", ""]
     captions = {
         "three_delays": "Recorded speed below, near and above the onset (document 000 Figs. 4–6).",

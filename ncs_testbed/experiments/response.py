@@ -24,11 +24,14 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-__all__ = ["DEFAULT_BAND", "StepQuality", "step_quality", "summary_figures"]
+__all__ = ["DEFAULT_BAND", "DEFAULT_TAIL", "StepQuality", "step_quality", "summary_figures"]
 
 # Settling band as a fraction of the step size |reference - initial|. Document 003 gives none;
 # 2 % is the usual choice.
 DEFAULT_BAND = 0.02
+
+# Length of the end of a record over which the final value and settling are judged, s.
+DEFAULT_TAIL = 0.5
 
 # The run summary judges the final value over the last tenth of its record.
 _SUMMARY_TAIL_FRACTION = 0.1
@@ -102,7 +105,7 @@ def step_quality(
     t_step: float = 0.0,
     initial: float = 0.0,
     band: float = DEFAULT_BAND,
-    tail: float = 0.5,
+    tail: float = DEFAULT_TAIL,
 ) -> StepQuality:
     """Quality measures of a step response recorded as samples ``(t, y)``.
 

@@ -182,12 +182,14 @@ class RunOutcome:
     t: np.ndarray  # s from the step, uniform
     speed: np.ndarray  # rad/s
     as_run: AsRun | None = None  # wall mode: the sampling and latency the loop really had
+    duration: float | None = None  # s (simulated in lockstep): the run's length
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-ready, without the trace."""
         return {
             "as_run": None if self.as_run is None else self.as_run.to_dict(),
             "delay": self.delay,
+            "duration": self.duration,
             "sigma": self.fit.sigma,
             "omega": self.fit.omega,
             "fit": self.fit.as_dict(),
@@ -387,4 +389,6 @@ def run_at_delay(settings: RunSettings, delay_s: float, out_dir: Path) -> RunOut
             latency = as_run.latency_extra_mean_s
         elif age is not None and math.isfinite(age):
             latency = age - configured
-    return RunOutcome(configured, str(mcap), fit, quality, latency, wall, rtf, t, y, as_run)
+    return RunOutcome(
+        configured, str(mcap), fit, quality, latency, wall, rtf, t, y, as_run, settings.duration
+    )

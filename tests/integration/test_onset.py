@@ -14,10 +14,15 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 
+from ncs_testbed.experiments.quality_runs import STEADY, model_speed
+from ncs_testbed.experiments.response import DEFAULT_TAIL
+from ncs_testbed.experiments.runner import RunSettings
 from ncs_testbed.recording.arrays import load
 
 pytestmark = pytest.mark.integration
@@ -55,6 +60,22 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
         rec = load(r["mcap"], ["/motor/state"])
         assert rec.report.complete
         assert len(rec.topics["/motor/state"]) > 3000
+    # The quality figure's runs end one judging tail after the loop's model is steady to 0.1 %
+    # of the step. In lockstep the model is the loop (the nodes' own cores, each command
+    # applied exactly τ after its sample), so every such recording equals the model's
+    # response sample for sample, bit for bit (a command applied one sample late moves the
+    # speed by about 0.1 rad/s), and every shortened run has settled.
+    shortened = [r for r in d["extra_runs"] if r["duration"] < d["duration"]]
+    assert len(shortened) >= 3  # 0.1, 0.3, 0.5 and 0.7·τ_obs for this loop
+    for r in shortened:
+        assert r["quality"]["settled"], r
+        speed = load(r["mcap"], ["/motor/state"]).topics["/motor/state"].fields["velocity"]
+        settings = replace(RunSettings(), duration=r["duration"])
+        _, model = model_speed(settings, r["delay"])
+        assert len(speed) == len(model)
+        assert np.array_equal(speed, model)
+        tail = round(DEFAULT_TAIL * settings.rate_hz)  # the judging tail, in samples
+        assert np.all(np.abs(speed[-tail:] - settings.setpoint) <= STEADY * settings.setpoint)
     # The report and its figures.
     for name in ("report.md", "onset.json", "three_delays.png", "sigma.png", "quality.png"):
         assert (out / name).is_file(), name
