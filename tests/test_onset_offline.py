@@ -60,6 +60,11 @@ def test_default_duration_covers_the_periods():
     assert start == 1.0
     assert duration == pytest.approx(1.0 + 10 * 2 * np.pi / 18.944)
     assert default_duration(100.0, periods=6) == (3.0, 1.0)  # the 3 s floor
+    # An exact (lockstep, constant-delay, loss-free) record: from two periods, no floors.
+    period = 2 * np.pi / 18.944
+    assert default_duration(18.944, periods=10, exact=True) == pytest.approx(
+        (12 * period, 2 * period)
+    )
 
 
 def test_paper_grid_and_csv_grids(tmp_path):

@@ -129,14 +129,29 @@ class OnsetResult:
         return out
 
 
-def default_duration(omega: float, periods: int = 10) -> tuple[float, float]:
+def default_duration(
+    omega: float, periods: int = 10, *, exact: bool = False
+) -> tuple[float, float]:
     """(run length, fit start) in s: ``periods`` periods of the onset mode after the start.
 
-    The fit starts after max(1 s, two periods), when the step's fast transient is gone; a
-    noise-free lockstep record resolves σ to about 1e-6 1/s over a few periods, so the sweep
+    The fit starts after two periods of the mode, when the step's fast transient is gone, and
+    a noise-free lockstep record resolves σ to about 1e-6 1/s over a few periods, so the sweep
     uses 6 and the single onset (whose runs are also the figures) 10.
+
+    ``exact`` is for a record with nothing but the loop in it (lockstep, constant delays, no
+    loss). Otherwise the fit also starts no earlier than 1 s and the run lasts at least 3 s:
+    a wall-mode record carries the middleware's jitter, and one with random delays or loss a
+    time-varying loop, and their rules (docs/experiments.md) were set with those floors. An
+    exact record needs neither: over the paper grid and the lab-motor grid, the loop's exact
+    model (:func:`ncs_testbed.experiments.quality_runs.model_speed`, which the lockstep
+    recordings equal bit for bit) gives the same onsets with and without them, within
+    2.1e-9 and 4.6e-9 of τ*_h (``tests/test_run_length.py``), while at the high gains, whose
+    laps are short, the floors were a third of a point's cost.
     """
     period = 2 * math.pi / omega if omega > 0 else 1.0
+    if exact:
+        start = 2 * period
+        return start + periods * period, start
     start = max(1.0, 2 * period)
     return max(3.0, start + periods * period), start
 
@@ -285,10 +300,17 @@ def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:
 def with_duration(settings: RunSettings, omega: float, periods: int = 10) -> RunSettings:
     """``settings`` with the run length and fit start of :func:`default_duration`.
 
+    The record counts as exact in lockstep with constant delays and no loss.
+
     The onset mode is looked for within 0.6–1.5 times the predicted crossing frequency: near the
     onset its frequency moves by well under 10 % (ω = 19.03 to 18.91 rad/s from 0.99 to 1.01·τ*_h
     for the reference loop), while a fit to wall-clock jitter can otherwise pick a spurious mode.
     """
-    duration, start = default_duration(omega, periods)
+    exact = (
+        settings.time_mode == "lockstep"
+        and settings.delay_model == "constant"
+        and settings.loss_model == "none"
+    )
+    duration, start = default_duration(omega, periods, exact=exact)
     band = (0.6 * omega, 1.5 * omega) if omega > 0 and math.isfinite(omega) else None
     return replace(settings, duration=duration, fit_start=start, omega_band=band)

@@ -4,9 +4,9 @@ The quality figure's runs (overshoot, peak time, settling time, steady-state err
 the delay, :mod:`ncs_testbed.experiments.response`) need a record that reaches the settling
 band and then stays in it for the judging tail. Well below the onset the step settles in a
 fraction of a second (0.33 s at 0.1·τ*_h for the reference loop), while the search's run
-length is set by the onset mode (about ten of its periods, 4.3 s), and in lockstep a run at a
+length is set by the onset mode (twelve of its periods, 4.0 s), and in lockstep a run at a
 small delay is the costliest one: its laps carry few samples (the loop delay is the
-lookahead), so 4.3 s simulated cost 4.5 s of wall time at 0.1·τ*_h on 2 cores.
+lookahead), so a simulated second costs about a second of wall time at 0.1·τ*_h on 2 cores.
 
 In lockstep with constant delays and no loss, the loop's exact model
 (:func:`ncs_testbed.experiments.timing_replay.simulate_loop`: the motor integrated exactly

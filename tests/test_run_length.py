@@ -1,0 +1,79 @@
+"""The run length of an exact record: the onset resolved over the grids, by the loop's model.
+
+A lockstep recording with constant delays and no loss equals the loop's exact model sample
+for sample (``tests/integration/test_onset.py``), so the search can be run here on the
+model's speed, through the real search (:func:`ncs_testbed.experiments.onset.find_onset`)
+and the runner's own mode fit, with no ROS. The exact rule (fit from two periods of the
+onset mode, six of them after that for a sweep point) must find every point's onset as a run
+of the real loop would: in the two runs of the confirming pair, within 1e-7 of τ*_h. The
+worst found over the whole grids is 2.1e-9 (paper) and 4.6e-9 (lab motors), as with the
+longer runs the floors gave (and as the paper grid's real sweep gave, 2.1e-9). The tolerance
+leaves a factor of 20, and fails a fit that takes in the step's transient: from the step on,
+Kp = 0.1, Ki = 0.1 (the first point here) comes out 2.3e-6 off. (The window's length matters
+far less on a noise-free record: two periods of it still give 3.1e-9.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import ncs_testbed.experiments.onset as onset
+from ncs_testbed.experiments.grid import load_points
+from ncs_testbed.experiments.modefit import fit_dominant_mode
+from ncs_testbed.experiments.onset import default_duration, predictions, with_duration
+from ncs_testbed.experiments.quality_runs import model_speed
+from ncs_testbed.experiments.runner import RunOutcome, RunSettings, split_delay_ns
+
+ROOT = Path(__file__).resolve().parents[1]
+# Every fifth point of the paper grid (document 000's Table: Kp 0.1–0.9, Ki 0.1–3.0), and
+# every third of the lab-motor grid (document 003's 12 motors at three gain pairs).
+POINTS = load_points("paper")[::5] + load_points(str(ROOT / "config/grids/lab_motors.yaml"))[::3]
+
+
+def _model_run(settings: RunSettings, delay: float, folder: Path) -> RunOutcome:
+    """A run as :func:`ncs_testbed.experiments.runner.run_at_delay` measures it, on the model."""
+    t, y = model_speed(settings, delay)
+    saturated = np.abs(y) >= 0.9 * settings.omega_trip
+    fit = fit_dominant_mode(
+        t, y, t_start=settings.fit_start, saturated=saturated, omega_band=settings.omega_band
+    )
+    b, f = split_delay_ns(delay)
+    return RunOutcome((b + f) * 1e-9, "", fit, None, None, 0.0, None, t, y, None, settings.duration)
+
+
+@pytest.mark.parametrize("point", POINTS, ids=lambda p: p.key)
+def test_the_exact_rule_resolves_every_onset(point, monkeypatch, tmp_path):
+    monkeypatch.setattr(onset, "run_at_delay", _model_run)
+    settings = point.settings(RunSettings())
+    pred = predictions(settings)
+    settings = with_duration(settings, pred["omega_sampled"], periods=6)  # as a sweep point
+    period = 2 * np.pi / pred["omega_sampled"]
+    assert settings.fit_start == pytest.approx(2 * period)
+    assert settings.duration == pytest.approx(8 * period)
+    result = onset.find_onset(settings, tmp_path, workers=1, rtol=1e-4, extras=False, reuse=False)
+    tau_h = pred["tau_star_sampled"]
+    assert result.crossing.converged
+    assert len(result.runs) == 2
+    assert abs(result.tau_observed - tau_h) <= 1e-7 * tau_h
+
+
+def test_records_that_are_not_exact_keep_the_floors():
+    # Wall mode, random delays and loss: the fit starts at 1 s at the earliest, and a run
+    # lasts 3 s at least.
+    assert default_duration(100.0, periods=6) == (3.0, 1.0)
+    omega = 100.0
+    base = RunSettings()
+    for other in (
+        replace(base, time_mode="wall"),
+        replace(base, delay_model="uniform", jitter=1e-3),
+        replace(base, loss_model="bernoulli", loss_p=0.01),
+    ):
+        s = with_duration(other, omega, periods=6)
+        assert (s.duration, s.fit_start) == (3.0, 1.0)
+    s = with_duration(base, omega, periods=6)
+    assert s.fit_start == pytest.approx(2 * 2 * np.pi / omega)
+    assert s.duration == pytest.approx(8 * 2 * np.pi / omega)
