@@ -21,7 +21,7 @@ from ncs_testbed.experiments.response import DEFAULT_TAIL, step_quality
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings
 
 # The reference loop as the main job runs it: Kp = 0.3, Ki = 1.0, ayasun, h = 1 ms, backward,
-# each run about ten periods of the onset mode long (4.31 s).
+# each run twelve periods of the onset mode long (3.98 s).
 PRED = predictions(RunSettings())
 SETTINGS = with_duration(RunSettings(), PRED["omega_sampled"])
 TAU_H = PRED["tau_star_sampled"]
@@ -47,14 +47,19 @@ def test_a_well_damped_run_ends_one_tail_after_it_is_steady(fraction):
     assert short.settling_time == full.settling_time
     assert short.peak_time == full.peak_time
     assert abs(short.steady_state_error - full.steady_state_error) <= STEADY * SETTINGS.setpoint
-    # Overshoot in % of the final change: moved by at most the final value's resolution.
-    assert abs(short.overshoot - full.overshoot) <= 100 * STEADY * 2.5
+    # Overshoot 100·(y_peak − y_f)/y_f (from rest): a final value moved by δ moves it by
+    # 100·δ·y_peak/y_f² to first order, at most 100·STEADY·(1 + overshoot/100) for
+    # |δ| <= STEADY·y_f; 5 % more for the second-order term (δ/y_f <= 1e-3).
+    bound = 100 * STEADY * (1 + full.overshoot / 100) * 1.05
+    assert abs(short.overshoot - full.overshoot) <= bound
 
 
-def test_the_settling_predicted_is_that_of_the_loop_as_run():
-    # Settling times of the reference loop's recorded lockstep runs at 0.1, 0.3 and 0.5·τ*_h
-    # (ncs-testbed onset, report's quality runs): 0.325, 0.504 and 0.794 s. The model runs the
-    # nodes' own cores, so they agree to the interpolation of the band exit.
+def test_the_model_settles_as_the_recorded_runs_did():
+    # Settling times that the reference loop's recorded lockstep runs at 0.1, 0.3 and 0.5·τ*_h
+    # gave (ncs-testbed onset, the report's quality runs, 2026-12-24): 0.325, 0.504 and
+    # 0.794 s. A change of the model (or of the cores it shares with the nodes) that moved the
+    # settling shows here; that the model equals the recordings is tests/integration/
+    # test_onset.py's check.
     got = [predicted_quality(SETTINGS, f * TAU_H).settling_time for f in (0.1, 0.3, 0.5)]
     assert got == pytest.approx([0.325, 0.504, 0.794], abs=1e-3)
 

@@ -142,11 +142,12 @@ def default_duration(
     loss). Otherwise the fit also starts no earlier than 1 s and the run lasts at least 3 s:
     a wall-mode record carries the middleware's jitter, and one with random delays or loss a
     time-varying loop, and their rules (docs/experiments.md) were set with those floors. An
-    exact record needs neither: over the paper grid and the lab-motor grid, the loop's exact
-    model (:func:`ncs_testbed.experiments.quality_runs.model_speed`, which the lockstep
-    recordings equal bit for bit) gives the same onsets with and without them, within
-    2.1e-9 and 4.6e-9 of τ*_h (``tests/test_run_length.py``), while at the high gains, whose
-    laps are short, the floors were a third of a point's cost.
+    exact record needs neither. The search run on the loop's exact model
+    (:func:`ncs_testbed.experiments.quality_runs.model_speed`, which the reference loop's
+    lockstep recordings equal bit for bit) found every onset of the paper grid and of the
+    lab-motor grid within 2.1e-9 and 4.6e-9 of τ*_h, with the floors and without them;
+    ``tests/test_run_length.py`` repeats that on a fifth and a third of their points. At high
+    gains, whose laps are short, the floors would be a third of a point's cost.
     """
     period = 2 * math.pi / omega if omega > 0 else 1.0
     if exact:
@@ -181,7 +182,9 @@ def find_onset(
     max_runs : int
         Budget of search runs.
     extras : bool
-        Also run the delays of the three-delay and quality figures.
+        Also run the delays of the three-delay and quality figures. The quality runs may be
+        shorter than ``duration``: :func:`ncs_testbed.experiments.quality_runs.
+        quality_run_length`.
     reuse : bool
         Lockstep: keep the loop's processes up between runs
         (:func:`ncs_testbed.ros.lockstep_loop.reusing_loops`); False starts them for every run.
@@ -209,18 +212,21 @@ def find_onset(
     # ask for the same delay twice (with --rtol 0, or a repeat twice as long).
     numbers = itertools.count(1)
 
-    def plain(delay: float, suffix: str = "", length: float | None = None) -> RunOutcome:
+    def plain(delay: float, suffix: str = "", run: RunSettings = settings) -> RunOutcome:
         folder = out_dir / "runs" / f"{next(numbers):03d}_tau_{round(delay * 1e9)}ns{suffix}"
-        if length is not None:
-            return run_at_delay(replace(settings, duration=length), delay, folder)
-        return run_at_delay(settings.longer(2.0) if suffix else settings, delay, folder)
+        return run_at_delay(run, delay, folder)
 
     def for_quality(delay: float) -> RunOutcome:
         # As long as the model says the response takes to settle and be judged; a record
-        # that has not settled after all is made again at the full length.
+        # that has not settled after all is made again at the full length. The mode fit,
+        # for the record only, starts within a shortened run (a well-damped response settles
+        # well before two periods of a slow onset mode).
         length = quality_run_length(settings, delay)
         if length < settings.duration:
-            out = plain(delay, length=length)
+            short = replace(
+                settings, duration=length, fit_start=min(settings.fit_start, length / 2)
+            )
+            out = plain(delay, run=short)
             if out.quality is not None and out.quality.settled:
                 return out
         return plain(delay)
@@ -228,7 +234,7 @@ def find_onset(
     def one(delay: float) -> RunOutcome:
         out = plain(delay)
         if not out.fit.accepted:
-            out = plain(delay, "_x2")
+            out = plain(delay, "_x2", settings.longer(2.0))
             if not out.fit.accepted:
                 raise OnsetError(
                     f"the mode fit of the run at τ = {delay * 1e3:.6g} ms was rejected "

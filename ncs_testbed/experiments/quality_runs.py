@@ -60,7 +60,9 @@ def model_speed(settings: RunSettings, delay_s: float) -> tuple[np.ndarray, np.n
     if settings.delay_model != "constant" or settings.loss_model != "none":
         return None
     h_ns = round(1e9 / settings.rate_hz)  # the motor's sample period in lockstep
-    samples = np.arange(int(settings.duration * 1e9) // h_ns + 1, dtype=np.int64) * h_ns
+    # The time owner ends the run at round(duration) ns, and the motor samples at every
+    # multiple of its period up to it.
+    samples = np.arange(round(settings.duration * 1e9) // h_ns + 1, dtype=np.int64) * h_ns
     tau_b, tau_f = split_delay_ns(delay_s)
     v_max = settings.spec(delay_s, Path("model.mcap")).v_max_applied()
     speed = simulate_loop(
@@ -92,7 +94,8 @@ def predicted_quality(settings: RunSettings, delay_s: float) -> StepQuality | No
     -------
     StepQuality or None
         The measures the recorded run would give, or None where the model is not the loop as
-        run: wall mode (the middleware adds latency), random delays, or loss.
+        run (wall mode, where the middleware adds latency; random delays; loss) or the motor
+        would trip.
     """
     model = model_speed(settings, delay_s)
     if model is None:
@@ -102,6 +105,13 @@ def predicted_quality(settings: RunSettings, delay_s: float) -> StepQuality | No
 
 def quality_run_length(settings: RunSettings, delay_s: float) -> float:
     """Length (s) of a quality run at ``delay_s``: until steady (:data:`STEADY`), then a tail.
+
+    Parameters
+    ----------
+    settings : RunSettings
+        The loop; its ``duration`` (simulated s) is the longest a quality run may be.
+    delay_s : float
+        Total loop delay, s.
 
     Returns
     -------

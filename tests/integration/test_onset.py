@@ -64,18 +64,23 @@ def test_lockstep_onset_matches_tau_star_h(tmp_path):
     # of the step. In lockstep the model is the loop (the nodes' own cores, each command
     # applied exactly τ after its sample), so every such recording equals the model's
     # response sample for sample, bit for bit (a command applied one sample late moves the
-    # speed by about 0.1 rad/s), and every shortened run has settled.
+    # speed by about 0.1 rad/s). None of them had to be made again at the full length: 2
+    # search runs and 7 figure runs, 9 recordings in all.
     shortened = [r for r in d["extra_runs"] if r["duration"] < d["duration"]]
-    assert len(shortened) >= 3  # 0.1, 0.3, 0.5 and 0.7·τ_obs for this loop
+    assert len(shortened) == 4  # 0.1, 0.3, 0.5 and 0.7·τ_obs for this loop
+    assert len(list((out / "runs").iterdir())) == 9
     for r in shortened:
-        assert r["quality"]["settled"], r
-        speed = load(r["mcap"], ["/motor/state"]).topics["/motor/state"].fields["velocity"]
+        state = load(r["mcap"], ["/motor/state"]).topics["/motor/state"]
+        speed = state.fields["velocity"]
         settings = replace(RunSettings(), duration=r["duration"])
-        _, model = model_speed(settings, r["delay"])
+        t, model = model_speed(settings, r["delay"])
         assert len(speed) == len(model)
         assert np.array_equal(speed, model)
-        tail = round(DEFAULT_TAIL * settings.rate_hz)  # the judging tail, in samples
-        assert np.all(np.abs(speed[-tail:] - settings.setpoint) <= STEADY * settings.setpoint)
+        assert np.array_equal(state.stamp_ns, np.round(t * 1e9).astype(np.int64))
+        # Steady over the whole judging tail (step_quality's: every sample from 0.5 s before
+        # the last one on).
+        tail = t >= t[-1] - DEFAULT_TAIL
+        assert np.all(np.abs(speed[tail] - settings.setpoint) <= STEADY * settings.setpoint)
     # The report and its figures.
     for name in ("report.md", "onset.json", "three_delays.png", "sigma.png", "quality.png"):
         assert (out / name).is_file(), name
