@@ -55,7 +55,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--duration",
         type=positive,
         default=None,
-        help="length of each run, s (default: ~10 periods)",
+        help="length of each run, s (default: 12 periods of the predicted onset mode, "
+        "fitted after two; docs/experiments.md)",
     )
     p.add_argument(
         "--rtol",
