@@ -11,13 +11,8 @@ import pytest
 import ncs_testbed.experiments.onset as onset
 from ncs_testbed.experiments.modefit import fit_dominant_mode
 from ncs_testbed.experiments.onset import QUALITY_DELAYS, predictions, with_duration
-from ncs_testbed.experiments.quality_runs import (
-    STEADY,
-    model_speed,
-    predicted_quality,
-    quality_run_length,
-)
-from ncs_testbed.experiments.response import DEFAULT_TAIL, step_quality
+from ncs_testbed.experiments.quality_runs import STEADY, model_speed, quality_run_length
+from ncs_testbed.experiments.response import DEFAULT_TAIL, StepQuality, step_quality
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings
 
 # The reference loop as the main job runs it: Kp = 0.3, Ki = 1.0, ayasun, h = 1 ms, backward,
@@ -25,6 +20,11 @@ from ncs_testbed.experiments.runner import RunOutcome, RunSettings
 PRED = predictions(RunSettings())
 SETTINGS = with_duration(RunSettings(), PRED["omega_sampled"])
 TAU_H = PRED["tau_star_sampled"]
+
+
+def _model_quality(settings: RunSettings, delay: float) -> StepQuality:
+    """The quality measures of the model's response (what the recorded run gives)."""
+    return step_quality(*model_speed(settings, delay), reference=settings.setpoint)
 
 
 @pytest.mark.parametrize("fraction", [0.1, 0.3, 0.5, 0.7])
@@ -40,8 +40,8 @@ def test_a_well_damped_run_ends_one_tail_after_it_is_steady(fraction):
     assert off[np.searchsorted(t, steady_from - 1e-12) - 1]
     # The record that long has settled, and its measures are those of the full record but
     # for the final value, which is resolved to STEADY of the step (0.01 rad/s here).
-    short = predicted_quality(replace(SETTINGS, duration=length), delay)
-    full = predicted_quality(SETTINGS, delay)
+    short = _model_quality(replace(SETTINGS, duration=length), delay)
+    full = _model_quality(SETTINGS, delay)
     assert short.settled
     assert full.settled
     assert short.settling_time == full.settling_time
@@ -60,7 +60,7 @@ def test_the_model_settles_as_the_recorded_runs_did():
     # 0.794 s. A change of the model (or of the cores it shares with the nodes) that moved the
     # settling shows here; that the model equals the recordings is tests/integration/
     # test_onset.py's check.
-    got = [predicted_quality(SETTINGS, f * TAU_H).settling_time for f in (0.1, 0.3, 0.5)]
+    got = [_model_quality(SETTINGS, f * TAU_H).settling_time for f in (0.1, 0.3, 0.5)]
     assert got == pytest.approx([0.325, 0.504, 0.794], abs=1e-3)
 
 
@@ -71,7 +71,7 @@ def test_runs_the_model_does_not_describe_keep_the_full_length():
         replace(SETTINGS, delay_model="uniform", jitter=1e-3),
         replace(SETTINGS, loss_model="bernoulli", loss_p=0.01),
     ):
-        assert predicted_quality(other, delay) is None
+        assert model_speed(other, delay) is None
         assert quality_run_length(other, delay) == other.duration
     # Near the onset the response is not steady before the end: the full length.
     assert quality_run_length(SETTINGS, 0.9 * TAU_H) == SETTINGS.duration

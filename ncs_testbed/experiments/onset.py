@@ -306,17 +306,12 @@ def _omega_at(crossing: ZeroCrossing, runs: list[RunOutcome]) -> float:
 def with_duration(settings: RunSettings, omega: float, periods: int = 10) -> RunSettings:
     """``settings`` with the run length and fit start of :func:`default_duration`.
 
-    The record counts as exact in lockstep with constant delays and no loss.
+    The record counts as exact when :attr:`RunSettings.exact` says so.
 
     The onset mode is looked for within 0.6–1.5 times the predicted crossing frequency: near the
     onset its frequency moves by well under 10 % (ω = 19.03 to 18.91 rad/s from 0.99 to 1.01·τ*_h
     for the reference loop), while a fit to wall-clock jitter can otherwise pick a spurious mode.
     """
-    exact = (
-        settings.time_mode == "lockstep"
-        and settings.delay_model == "constant"
-        and settings.loss_model == "none"
-    )
-    duration, start = default_duration(omega, periods, exact=exact)
+    duration, start = default_duration(omega, periods, exact=settings.exact)
     band = (0.6 * omega, 1.5 * omega) if omega > 0 and math.isfinite(omega) else None
     return replace(settings, duration=duration, fit_start=start, omega_band=band)

@@ -28,11 +28,11 @@ from pathlib import Path
 import numpy as np
 
 from dc_motor_sim.presets import get_motor
-from ncs_testbed.experiments.response import DEFAULT_TAIL, StepQuality, step_quality
+from ncs_testbed.experiments.response import DEFAULT_TAIL
 from ncs_testbed.experiments.runner import RunSettings, split_delay_ns
 from ncs_testbed.experiments.timing_replay import simulate_loop
 
-__all__ = ["STEADY", "model_speed", "predicted_quality", "quality_run_length"]
+__all__ = ["STEADY", "model_speed", "quality_run_length"]
 
 # A quality run's record goes on until the response stays within this fraction of the step of
 # the set-point (then one judging tail more).
@@ -55,9 +55,7 @@ def model_speed(settings: RunSettings, delay_s: float) -> tuple[np.ndarray, np.n
         (t s from the step, ω rad/s) at every sample instant, or None where the model is not
         the loop as run (wall mode, random delays, loss) or the motor would trip.
     """
-    if settings.time_mode != "lockstep":
-        return None
-    if settings.delay_model != "constant" or settings.loss_model != "none":
+    if not settings.exact:
         return None
     h_ns = round(1e9 / settings.rate_hz)  # the motor's sample period in lockstep
     # The time owner ends the run at round(duration) ns, and the motor samples at every
@@ -80,29 +78,6 @@ def model_speed(settings: RunSettings, delay_s: float) -> tuple[np.ndarray, np.n
     return samples * 1e-9, speed
 
 
-def predicted_quality(settings: RunSettings, delay_s: float) -> StepQuality | None:
-    """The step-response quality of a run at ``delay_s``, from the loop's exact model.
-
-    Parameters
-    ----------
-    settings : RunSettings
-        The loop, over its full ``duration`` (simulated s).
-    delay_s : float
-        Total loop delay, s (split between the relays as the runs split it).
-
-    Returns
-    -------
-    StepQuality or None
-        The measures the recorded run would give, or None where the model is not the loop as
-        run (wall mode, where the middleware adds latency; random delays; loss) or the motor
-        would trip.
-    """
-    model = model_speed(settings, delay_s)
-    if model is None:
-        return None
-    return step_quality(*model, reference=settings.setpoint)
-
-
 def quality_run_length(settings: RunSettings, delay_s: float) -> float:
     """Length (s) of a quality run at ``delay_s``: until steady (:data:`STEADY`), then a tail.
 
@@ -119,7 +94,7 @@ def quality_run_length(settings: RunSettings, delay_s: float) -> float:
         The time after which the model's response stays within ``STEADY·|setpoint|`` of the
         set-point (the step is from rest), plus :data:`ncs_testbed.experiments.response.
         DEFAULT_TAIL`, at most ``settings.duration``; ``settings.duration`` itself where the
-        model does not describe the run (:func:`predicted_quality`) or the response is not
+        model does not describe the run (:func:`model_speed`) or the response is not
         steady before the end.
     """
     model = model_speed(settings, delay_s)

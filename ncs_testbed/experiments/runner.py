@@ -107,6 +107,19 @@ class RunSettings:
     # subnet (the two-host layout, :mod:`ncs_testbed.ros.netns`). None: all on one host.
     motor_netns: str | None = None
 
+    @property
+    def exact(self) -> bool:
+        """Whether a run's record holds the loop alone: lockstep, constant delays, no loss.
+
+        Such a run is the loop's exact model
+        (:func:`ncs_testbed.experiments.quality_runs.model_speed`).
+        """
+        return (
+            self.time_mode == "lockstep"
+            and self.delay_model == "constant"
+            and self.loss_model == "none"
+        )
+
     def relay(self, delay_ns: int, seed: int) -> RelaySpec:
         """The RelaySpec of one relay whose share of the delay is ``delay_ns`` (ns)."""
         share = delay_ns * 1e-9
