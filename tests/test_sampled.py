@@ -29,6 +29,8 @@ from ncs_testbed.margins.sampled import (
     spectral_radius,
     split_delay,
 )
+from ncs_testbed.margins.sampled.crossing import _complex_candidates, _Crossings
+from ncs_testbed.margins.sampled.margin import _controller
 from pi_controller.law import INTEGRATORS, PILaw, discrete_state_space
 
 MOTOR = AYASUN_2013
@@ -300,22 +302,26 @@ def test_crossing_method_finds_the_first_of_several_passages_in_one_cell():
     assert ref.tau_star_sampled == pytest.approx(tau, rel=1e-11)
 
 
+# A fast plant (|λ|·h = 5.2) with a high proportional gain: the sampled loop oscillates at the
+# Nyquist frequency.
+NYQUIST_MOTOR = DCMotorParams(
+    J=0.00019478440321226342,
+    La=0.00021530306743701647,
+    Ra=0.17465478600321033,
+    B=0.0,
+    K=0.029909547801112036,
+    Ka=0.988658814883066,
+)
+NYQUIST_KP, NYQUIST_KI, NYQUIST_H = 0.8466387928403729, 0.11914561816915364, 0.006188471617407782
+
+
 @pytest.mark.parametrize("integ", INTEGRATORS)
 def test_real_root_through_minus_one(integ):
     """A loop whose first crossing is a real root through z = −1 (ω = π/h), at d = 0.
 
-    A fast plant (|λ|·h = 5.2) with a high proportional gain: the sampled loop oscillates at the
-    Nyquist frequency. Checked against the scan, as in the test above.
+    Checked against the scan, as in the test above.
     """
-    motor = DCMotorParams(
-        J=0.00019478440321226342,
-        La=0.00021530306743701647,
-        Ra=0.17465478600321033,
-        B=0.0,
-        K=0.029909547801112036,
-        Ka=0.988658814883066,
-    )
-    kp, ki, h = 0.8466387928403729, 0.11914561816915364, 0.006188471617407782
+    motor, kp, ki, h = NYQUIST_MOTOR, NYQUIST_KP, NYQUIST_KI, NYQUIST_H
     fast = sampled_delay_margin(motor, kp, ki, h=h, integrator=integ)
     assert fast.omega * h == pytest.approx(math.pi, rel=1e-12)
     assert fast.delay_periods == 0
@@ -324,6 +330,24 @@ def test_real_root_through_minus_one(integ):
     )
     assert ref.tau_star_sampled == pytest.approx(fast.tau_star_sampled, rel=1e-11)
     assert ref.omega * h == pytest.approx(math.pi, rel=1e-9)
+
+
+@pytest.mark.parametrize("integ", INTEGRATORS)
+def test_a_branch_matched_across_its_birth_leaves_few_candidates(integ):
+    """The work of the crossing method stays bounded when a cell's parabola means nothing.
+
+    With the tustin form, two leaf cells of the loop above (each 7e-7 wide in f) pair a branch
+    at ϑ ≈ π with one at ϑ ≈ 0.0014, where a real root leaves the unit circle through z = −1.
+    Their parabola's bow grows with r faster than φ, so the widened range alone made every r up
+    to the scan's limit a candidate passage of n = 1: 200 124 candidates, each refined (39 s).
+    The lower bound φ_r >= (ψ_min − π + 2πr)/ϑ_max (see ``_phi_range``) ends the scan over r
+    at r <= 1 here, 66 candidates; the margin found is the same (the test above). Bounds: twice
+    the most r seen in any of the three forms, and 15 times the most candidates (83).
+    """
+    ctrl = _controller(NYQUIST_KP, NYQUIST_KI, integ, NYQUIST_H)
+    candidates = _complex_candidates(_Crossings(NYQUIST_MOTOR, ctrl), math.inf)
+    assert 0 < len(candidates) <= 1250
+    assert max(c.r for c in candidates) <= 2
 
 
 def _random_loops(count: int, seed: int) -> list[tuple[DCMotorParams, float, float, float, str]]:

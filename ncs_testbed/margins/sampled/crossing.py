@@ -249,6 +249,24 @@ def _parabola(y: tuple[float, float, float], t: float) -> float:
     return y[0] + t * (c1 + t * c2)
 
 
+def _parabola_range(
+    ya: np.ndarray, ym: np.ndarray, yb: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(min, max, bow) over t in [0, 1] of the parabolas through (0, ya), (1/2, ym), (1, yb).
+
+    The bow is ym − (ya + yb)/2, the parabola's departure from its chord at the midpoint.
+    """
+    c1 = -3.0 * ya + 4.0 * ym - yb
+    c2 = 2.0 * ya - 4.0 * ym + 2.0 * yb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tv = np.where(c2 != 0.0, -c1 / (2.0 * c2), -1.0)
+    inside = (tv > 0.0) & (tv < 1.0)
+    yv = np.where(inside, ya + tv * (c1 + tv * c2), ya)
+    lo = np.minimum(np.minimum(ya, yb), yv)
+    hi = np.maximum(np.maximum(ya, yb), yv)
+    return lo, hi, ym - 0.5 * (ya + yb)
+
+
 def _phi_range(
     pa: np.ndarray,
     pm: np.ndarray,
@@ -263,20 +281,25 @@ def _phi_range(
     The range is widened by half the parabola's bow (plus 0.02 samples) to allow for the model's
     error, so that a shallow dip of φ through an integer between the points is not missed; a
     false alarm only costs one refinement that finds no root.
+
+    The parabola says nothing where a branch's ϑ changes by a large factor over the cell (a
+    branch matched across its birth or death, :func:`_match`): its bow, and so the widened
+    range, then grows with r faster than φ does, and every r would look like a passage of n = 1
+    (and be refined). φ is also bounded below by ϑ alone: ϑ < ϑ_max (π, or the ϑ parabola's
+    maximum if that is larger), and :func:`_refine` takes ψ within π of its parabola, so
+    φ_r >= (ψ_min − π + 2πr)/ϑ_max whenever the numerator is positive. That bound grows like
+    2r and ends the scan over r for such a cell too.
     """
     ya = (pa + _TWO_PI * r) / ta
     ym = (pm + _TWO_PI * r) / tm
     yb = (pb + _TWO_PI * r) / tb
-    c1 = -3.0 * ya + 4.0 * ym - yb
-    c2 = 2.0 * ya - 4.0 * ym + 2.0 * yb
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tv = np.where(c2 != 0.0, -c1 / (2.0 * c2), -1.0)
-    inside = (tv > 0.0) & (tv < 1.0)
-    yv = np.where(inside, ya + tv * (c1 + tv * c2), ya)
-    margin = 0.02 + 0.5 * np.abs(ym - 0.5 * (ya + yb))
-    lo = np.minimum(np.minimum(ya, yb), yv) - margin
-    hi = np.maximum(np.maximum(ya, yb), yv) + margin
-    return lo, hi
+    lo, hi, bow = _parabola_range(ya, ym, yb)
+    margin = 0.02 + 0.5 * np.abs(bow)
+    psi_min = _parabola_range(pa, pm, pb)[0] - math.pi
+    theta_max = np.maximum(math.pi, _parabola_range(ta, tm, tb)[1])
+    numerator = psi_min + _TWO_PI * r
+    floor = np.where(numerator > 0.0, numerator / theta_max, -np.inf)
+    return np.maximum(lo - margin, floor), hi + margin
 
 
 def _passages(cells: list[_Cell], n_cap: float) -> list[_Candidate]:
