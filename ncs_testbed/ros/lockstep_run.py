@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from ncs_testbed.recording.metadata_file import metadata_path, write_metadata
 from ncs_testbed.ros.environment import claim_domain, lockstep_environment, ros_environment
 from ncs_testbed.ros.lockstep_loop import active_pool
 from ncs_testbed.ros.lockstep_result import OWNER, LockstepRun, LockstepRunError, describe_exit
@@ -76,11 +77,9 @@ def run_lockstep(
     if not spec.lockstep:
         raise SpecError("run_lockstep needs time_mode = 'lockstep'")
     out_dir.mkdir(parents=True, exist_ok=True)
-    metadata_file = None
-    if spec.record:
-        from ncs_testbed.recording.metadata_file import write_metadata
-
-        metadata_file = write_metadata(spec, out_dir)
+    metadata_file = metadata_path(out_dir) if spec.record else None
+    if metadata_file is not None:
+        metadata_file.unlink(missing_ok=True)  # the recorder waits for this run's own
     report_file = out_dir / "lockstep_report.json"
     report_file.unlink(missing_ok=True)
     limit = wall_limit_s if wall_limit_s is not None else 120.0 + 30.0 * spec.duration
@@ -94,6 +93,10 @@ def run_lockstep(
             owner = next(c for c in group.children if c.name == OWNER)
             if on_started is not None:
                 on_started(group)
+            if metadata_file is not None:
+                # While the nodes start (the recorder waits for it): the margins' imports and
+                # the nodes' start-up then share the cores instead of taking turns.
+                write_metadata(spec, out_dir)
             error = None
             while error is None:
                 if owner.returncode() is not None:

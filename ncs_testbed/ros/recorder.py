@@ -148,13 +148,11 @@ class RecorderNode(Node):
         out = Path(str(self.get_parameter("output").value))
         out.parent.mkdir(parents=True, exist_ok=True)
         self._writer = BagWriter(out, chunk_size=int(self.get_parameter("chunk_size").value))
-        meta_path = str(self.get_parameter("metadata_file").value)
-        if meta_path:
-            meta = json.loads(Path(meta_path).read_text())
-            self._writer.add_metadata(
-                "ncs_testbed.run",
-                {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()},
-            )
+        self._metadata_file = str(self.get_parameter("metadata_file").value)
+        # In lockstep the launcher may write the file while the nodes start: the recorder then
+        # waits for it (it is not ready, so the run does not start, before the record is in).
+        self._metadata_pending = bool(self._metadata_file)
+        self._embed_metadata(wait=lockstep)
         self._pending = [self.resolve_topic_name(t) for t in self.get_parameter("topics").value]
         self._subs: dict[str, object] = {}
         self._party = None
@@ -171,7 +169,9 @@ class RecorderNode(Node):
                 outputs=[],
                 deliver=self._write_lockstep,
                 advance=lambda safe_ns, _grant_ns: safe_ns,  # written everything before safe_ns
-                ready=lambda: all(t in self._subs for t in inputs),
+                ready=lambda: (
+                    self._embed_metadata(wait=True) and all(t in self._subs for t in inputs)
+                ),
             )
         steady = Clock(clock_type=ClockType.STEADY_TIME)  # sim time stands still before the start
         self._discovery = self.create_timer(_DISCOVERY_PERIOD_S, self._discover, clock=steady)
@@ -186,6 +186,27 @@ class RecorderNode(Node):
         # one second of data is at risk if the process is killed.
         self.create_timer(1.0, self._flush, clock=steady)
         self._discover()
+
+    def _embed_metadata(self, *, wait: bool) -> bool:
+        """Write the ``metadata_file`` record once; whether it is written (or there is none).
+
+        Raises
+        ------
+        FileNotFoundError
+            If the file does not exist and ``wait`` is false.
+        """
+        if not self._metadata_pending:
+            return True
+        path = Path(self._metadata_file)
+        if wait and not path.exists():
+            return False
+        meta = json.loads(path.read_text())
+        self._writer.add_metadata(
+            "ncs_testbed.run",
+            {k: v if isinstance(v, str) else json.dumps(v) for k, v in meta.items()},
+        )
+        self._metadata_pending = False
+        return True
 
     def _discover(self) -> None:
         """Subscribe to every pending topic that now has a publisher."""

@@ -15,6 +15,7 @@ What is checked, each against something computed independently of the nodes:
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -178,6 +179,27 @@ def contract_simulation(tau_ns: int, n: int, integrator: str = "backward") -> np
         out.append(y)
         pending.append((t + tau_ns, law.update(10.0 - y, 0.0 if k == 0 else 1e-3)))
     return np.asarray(out)
+
+
+def test_the_recorder_waits_for_metadata_written_after_the_nodes_started(tmp_path):
+    """A lockstep run's metadata is written while its nodes start; the record is still in.
+
+    Here it comes two seconds after the nodes were started, and the folder holds a stale file
+    of an earlier run, which must not be embedded instead: the recorder is not ready (so the run
+    does not start) until this run's file is there.
+    """
+    (tmp_path / "run_metadata.json").write_text(json.dumps({"stale": "an earlier run"}))
+    spec = LoopSpec(
+        time_mode="lockstep",
+        duration=0.5,
+        feedforward=RelaySpec(delay=0.01),
+        record=str(tmp_path / "run.mcap"),
+    )
+    run_lockstep(spec, tmp_path, on_started=lambda group: time.sleep(2.0))
+    meta = load(tmp_path / "run.mcap").metadata["ncs_testbed.run"]
+    assert "stale" not in meta
+    assert meta["time_mode"] == "lockstep"
+    assert json.loads(meta["relays"])["feedforward"]["delay"]["delay"] == 0.01
 
 
 def test_lockstep_decays_below_and_grows_above_tau_star_h(tmp_path):
