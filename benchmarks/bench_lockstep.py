@@ -12,7 +12,7 @@ launcher's wall time, which includes process start-up and discovery (median); an
 messages per owner wall second, with 4 loop messages per sample (state, measurement, command,
 delayed command) and ``duration · rate + 1`` samples (both ends included).
 
-Targets: real-time factor ≥ 3× at 1 kHz with τ = 47 ms and the recording on; stretch 10×.
+Targets: real-time factor ≥ 5× at 1 kHz with τ = 47 ms and the recording on; stretch 10×.
 
 Run: ``.venv/bin/python benchmarks/bench_lockstep.py [--rates 250 1000 4000] [--duration 10]
 [--delay 0.047] [--repeats 3] [--no-record] [--json]`` (a few minutes; uses the installed node
@@ -35,7 +35,7 @@ from ncs_testbed.ros.lockstep_run import LockstepRunError, run_lockstep
 from ncs_testbed.spec import LoopSpec, RelaySpec
 
 MESSAGES_PER_SAMPLE = 4
-RTF_TARGET_1KHZ = 3.0
+RTF_TARGET_1KHZ = 5.0
 RTF_STRETCH = 10.0
 
 

@@ -38,7 +38,7 @@ from rclpy.signals import SignalHandlerOptions
 from ncs_lockstep.streams import LockstepError
 from ncs_nodekit.inputs import destroy_inputs
 from ncs_nodekit.serve import serve_node, serving
-from ncs_nodekit.stop import Stop
+from ncs_nodekit.stop import Stop, on_first_signal
 
 __all__ = [
     "LOCKSTEP_FAILURE",
@@ -137,7 +137,8 @@ def run_node(
         )  # fmt: skip
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     stop = Stop()
-    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    handler = on_first_signal(stop.set)
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         return _run_once(name, factory, failures, spin, finish, stop, {})
     finally:

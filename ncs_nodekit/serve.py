@@ -50,7 +50,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-from ncs_nodekit.stop import Stop
+from ncs_nodekit.stop import Stop, on_first_signal
 
 __all__ = ["SERVE_ENV", "serve_node", "serving"]
 
@@ -139,9 +139,8 @@ def serve_node(
     participant = _keep_participant()
     commands = _Commands()
     faulthandler.register(signal.SIGUSR1, all_threads=True)
-    previous = {
-        s: signal.signal(s, lambda *_: commands.close()) for s in (signal.SIGINT, signal.SIGTERM)
-    }
+    handler = on_first_signal(commands.close)
+    previous = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         while not commands.closed.is_set():
             cmd = commands.runs.get()

@@ -14,7 +14,7 @@ from rclpy.context import Context
 from rclpy.signals import SignalHandlerOptions
 
 from ncs_nodekit import main as nodekit_main
-from ncs_nodekit.stop import Stop
+from ncs_nodekit.stop import Stop, on_first_signal
 
 
 def test_set_calls_the_wakers_registered_and_not_the_removed_ones():
@@ -61,3 +61,31 @@ def _executor(context: Context):
     from rclpy.experimental import EventsExecutor
 
     return EventsExecutor(context=context)
+
+
+def test_a_signal_inside_the_first_ones_action_returns_at_once():
+    # What a second signal does in the main thread: it runs the handler again while the first
+    # call is inside Stop.set, which holds the Stop's lock (not re-entrant). Here a waker calls
+    # the handler from inside set(); unguarded, that call waits for itself for ever.
+    stop = Stop()
+    calls = []
+    handler = on_first_signal(lambda: (calls.append(1), stop.set()))
+    stop.add_waker(handler)
+    done = threading.Event()
+
+    def first_signal() -> None:
+        handler(15, None)
+        done.set()
+
+    threading.Thread(target=first_signal, daemon=True).start()
+    assert done.wait(10.0), "the handler hung on the nested signal"
+    assert stop.is_set()
+    assert calls == [1]
+
+
+def test_later_signals_do_nothing():
+    calls = []
+    handler = on_first_signal(lambda: calls.append(1))
+    for _ in range(3):
+        handler(2, None)
+    assert calls == [1]

@@ -17,6 +17,7 @@ from typing import Any
 
 from dc_motor_sim.load import LoadSchedule
 from dc_motor_sim.presets import get_motor
+from ncs_nodekit.stop import on_first_signal
 from ncs_testbed.cli._common import add_deprecated_alias, emit_json
 from ncs_testbed.cli.load_options import (
     add_load_options,
@@ -324,7 +325,8 @@ def run(args: argparse.Namespace) -> int:
     show = not args.no_status and sys.stderr.isatty()
     # Ctrl-C or SIGTERM ends the run early but cleanly: teardown and a summary, exit 130.
     stop = threading.Event()
-    previous = {sig: signal.signal(sig, lambda *_: stop.set()) for sig in _STOP_SIGNALS}
+    handler = on_first_signal(stop.set)
+    previous = {sig: signal.signal(sig, handler) for sig in _STOP_SIGNALS}
     try:
         if isinstance(spec, StructureSpec):
             return run_structure(spec, args, out, stop)

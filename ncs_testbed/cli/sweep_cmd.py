@@ -16,6 +16,7 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from ncs_nodekit.stop import on_first_signal
 from ncs_testbed.cli._common import emit_json
 from ncs_testbed.cli.values import bounded, positive_count
 from ncs_testbed.experiments.capacity import default_workers
@@ -89,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     workers = (n if isinstance(n, int) else None) or args.workers or default_workers()
     stop = threading.Event()
-    previous = signal.signal(signal.SIGINT, lambda *_: stop.set())
+    previous = signal.signal(signal.SIGINT, on_first_signal(stop.set))
     t0 = time.monotonic()
     try:
         rows = run_sweep(
