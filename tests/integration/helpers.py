@@ -14,8 +14,8 @@ from collections.abc import Iterable
 from pathlib import Path
 
 import pytest
-from rcl_interfaces.srv import SetParameters
-from rclpy.parameter import Parameter
+from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.parameter import Parameter, parameter_value_to_python
 
 from ncs_testbed.ros.monitor import LoopMonitor
 
@@ -100,19 +100,42 @@ def wait_for_loop(monitor: LoopMonitor, group, timeout_s: float = STARTUP_TIMEOU
         pytest.fail(f"the loop did not start within {timeout_s} s\n{logs}")
 
 
-def set_parameters(monitor: LoopMonitor, node: str, values: dict, timeout_s: float = 10.0):
-    """Call ``<node>/set_parameters`` (the standard service) and return its results."""
-    client = monitor.node.create_client(SetParameters, f"{node}/set_parameters")
+def call_service(monitor: LoopMonitor, srv_type, name: str, request, timeout_s: float = 10.0):
+    """Call the service ``name`` with an idempotent ``request`` from a fresh client; its response.
+
+    A fresh client's service is "ready" once the client has matched the server's endpoints,
+    but discovery is not symmetric: the server may not have matched the client's response
+    reader yet, and a response it sends then never arrives (parameter calls timed out this way
+    in two of six full runs on a loaded 2-core host, while the node kept regulating and
+    answered the calls before). So a request not answered within half the timeout is sent once
+    more; a node that does not answer at all still fails the call.
+    """
+    client = monitor.node.create_client(srv_type, name)
     try:
         if not monitor.spin_until(client.service_is_ready, timeout_s):
-            pytest.fail(f"{node}/set_parameters is not available")
-        request = SetParameters.Request()
-        request.parameters = [
-            Parameter(name, value=value).to_parameter_msg() for name, value in values.items()
-        ]
-        future = client.call_async(request)
-        if not monitor.spin_until(future.done, timeout_s):
-            pytest.fail(f"{node}/set_parameters did not answer within {timeout_s} s")
-        return future.result().results
+            pytest.fail(f"{name} is not available")
+        for _ in range(2):
+            future = client.call_async(request)
+            if monitor.spin_until(future.done, timeout_s / 2):
+                return future.result()
+        pytest.fail(f"{name} did not answer two requests within {timeout_s} s")
     finally:
         monitor.node.destroy_client(client)
+
+
+def set_parameters(monitor: LoopMonitor, node: str, values: dict, timeout_s: float = 10.0):
+    """Call ``<node>/set_parameters`` (the standard service) and return its results."""
+    request = SetParameters.Request()
+    request.parameters = [
+        Parameter(name, value=value).to_parameter_msg() for name, value in values.items()
+    ]
+    return call_service(
+        monitor, SetParameters, f"{node}/set_parameters", request, timeout_s
+    ).results
+
+
+def get_parameters(monitor: LoopMonitor, node: str, names: list[str]) -> list[object]:
+    """Call ``<node>/get_parameters`` (the standard service); the values, in Python types."""
+    request = GetParameters.Request(names=names)
+    response = call_service(monitor, GetParameters, f"{node}/get_parameters", request)
+    return [parameter_value_to_python(v) for v in response.values]

@@ -17,8 +17,6 @@ import time
 import numpy as np
 import pytest
 from geometry_msgs.msg import AccelStamped
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
@@ -30,7 +28,7 @@ from ncs_testbed.ros.processes import ProcessGroup
 from ncs_testbed.ros.session import dds_environ
 from shear_frame_sim.model import get_frame
 
-from .helpers import STARTUP_TIMEOUT_S, set_parameters
+from .helpers import STARTUP_TIMEOUT_S, get_parameters, set_parameters
 
 pytestmark = pytest.mark.integration
 
@@ -70,17 +68,6 @@ class _Observer:
 
 def _stamp_ns(msg) -> int:
     return msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-
-
-def _get_parameter(mon: LoopMonitor, node: str, name: str) -> object:
-    client = mon.node.create_client(GetParameters, f"{node}/get_parameters")
-    try:
-        assert mon.spin_until(client.service_is_ready, 10.0), f"{node}/get_parameters"
-        future = client.call_async(GetParameters.Request(names=[name]))
-        assert mon.spin_until(future.done, 10.0), f"{node}/get_parameters did not answer"
-        return parameter_value_to_python(future.result().values[0])
-    finally:
-        mon.node.destroy_client(client)
 
 
 def _start(tmp_path, domain: int, args: list[str]):
@@ -175,8 +162,8 @@ def test_state_rate_command_bad_input_parameters_and_watchdog(tmp_path):
             (result,) = set_parameters(mon, "/shear_frame_sim", {"actuator": 2})
             assert not result.successful
             assert "read-only" in result.reason
-            assert _get_parameter(mon, "/shear_frame_sim", "force_limit") == 50.0
-            assert _get_parameter(mon, "/shear_frame_sim", "actuator") == 4
+            assert get_parameters(mon, "/shear_frame_sim", ["force_limit"]) == [50.0]
+            assert get_parameters(mon, "/shear_frame_sim", ["actuator"]) == [4]
             assert group.failed() is None
 
             # The watchdog: no command for more than 1 s, the force goes to 0.

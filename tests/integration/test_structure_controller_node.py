@@ -18,9 +18,7 @@ import struct
 import time
 
 import pytest
-from rcl_interfaces.srv import GetParameters
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
@@ -34,7 +32,7 @@ from ncs_testbed.ros.session import dds_environ
 from structure_controller.law import Channel, StructureLaw
 from structure_controller.parameters import channel_topic
 
-from .helpers import STARTUP_TIMEOUT_S, set_parameters
+from .helpers import STARTUP_TIMEOUT_S, get_parameters, set_parameters
 
 pytestmark = pytest.mark.integration
 
@@ -110,17 +108,6 @@ class _Rig:
         )
 
 
-def _get(mon: LoopMonitor, names: list[str]) -> list[object]:
-    client = mon.node.create_client(GetParameters, f"{NODE}/get_parameters")
-    try:
-        assert mon.spin_until(client.service_is_ready, 10.0)
-        future = client.call_async(GetParameters.Request(names=names))
-        assert mon.spin_until(future.done, 10.0)
-        return [parameter_value_to_python(v) for v in future.result().values]
-    finally:
-        mon.node.destroy_client(client)
-
-
 def _refused(mon: LoopMonitor, values: dict, reason: str) -> None:
     (result,) = set_parameters(mon, NODE, values)
     assert not result.successful, values
@@ -184,7 +171,11 @@ def _run(mon: LoopMonitor, rig: _Rig) -> None:
     _refused(mon, {"force_limit": 0.0}, "force_limit must be > 0")
     _refused(mon, {"sensor_storeys": [1]}, "read-only")
     _refused(mon, {"sensor_weights": [2.0, 1.0]}, "read-only")
-    assert _get(mon, ["mu", "integrator", "force_limit"]) == [2.0, "tustin", FORCE_LIMIT]
+    assert get_parameters(mon, NODE, ["mu", "integrator", "force_limit"]) == [
+        2.0,
+        "tustin",
+        FORCE_LIMIT,
+    ]
     rig.send(2, 50)  # still μ = 2: compared with the reference law, unchanged
     assert set_parameters(mon, NODE, {"mu": 3.0})[0].successful
     rig.law.set_mu(3.0)

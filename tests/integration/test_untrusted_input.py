@@ -13,8 +13,6 @@ from __future__ import annotations
 import time
 
 import pytest
-from rcl_interfaces.srv import GetParameters
-from rclpy.parameter import parameter_value_to_python
 from sensor_msgs.msg import JointState
 
 from dc_motor_sim.limits import preset_limits
@@ -22,7 +20,7 @@ from ncs_nodekit.status_names import CONTROLLER, MOTOR
 from ncs_testbed.ros.monitor import SetpointError
 from ncs_testbed.spec import LoopSpec
 
-from .helpers import set_parameters, wait_for_loop
+from .helpers import get_parameters, set_parameters, wait_for_loop
 
 pytestmark = pytest.mark.integration
 
@@ -38,18 +36,6 @@ def _message(stamp_s: int, *, velocity: float | None = None, effort: float | Non
     if effort is not None:
         msg.effort = [effort]
     return msg
-
-
-def _get_parameters(mon, node: str, names: list[str]) -> list[object]:
-    """Call ``<node>/get_parameters`` (the standard service); the values, in Python types."""
-    client = mon.node.create_client(GetParameters, f"{node}/get_parameters")
-    try:
-        assert mon.spin_until(client.service_is_ready, 10.0), f"{node}/get_parameters"
-        future = client.call_async(GetParameters.Request(names=names))
-        assert mon.spin_until(future.done, 10.0), f"{node}/get_parameters did not answer"
-        return [parameter_value_to_python(v) for v in future.result().values]
-    finally:
-        mon.node.destroy_client(client)
 
 
 def _refused(mon, node: str, values: dict, reason: str) -> None:
@@ -68,8 +54,8 @@ def _out_of_range_values_are_refused(mon, loop, measurement, command) -> None:
     _refused(mon, "/dc_motor_sim", {"load_torque": [0.0, 1e300]}, "load_torque[1] (torque, N·m)")
     _refused(mon, "/dc_motor_sim", {"v_max": 0.0}, "v_max must be in (0, 48] V")
     _refused(mon, "/dc_motor_sim", {"v_max": 1e300}, "range")  # rclpy's descriptor range
-    assert _get_parameters(mon, "/pi_controller", ["setpoint"]) == [0.0]  # the node's start
-    v_max, load = _get_parameters(mon, "/dc_motor_sim", ["v_max", "load_torque"])
+    assert get_parameters(mon, "/pi_controller", ["setpoint"]) == [0.0]  # the node's start
+    v_max, load = get_parameters(mon, "/dc_motor_sim", ["v_max", "load_torque"])
     assert v_max == limits.rated_voltage
     assert list(load) == [0.0, 0.0]
     # Messages beyond the ranges: counted as invalid and dropped.
