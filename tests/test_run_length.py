@@ -25,7 +25,7 @@ import pytest
 import ncs_testbed.experiments.onset as onset
 from ncs_testbed.experiments.grid import load_points
 from ncs_testbed.experiments.modefit import fit_dominant_mode
-from ncs_testbed.experiments.onset import default_duration, predictions, with_duration
+from ncs_testbed.experiments.onset import predictions, with_duration
 from ncs_testbed.experiments.quality_runs import model_speed, quality_run_length
 from ncs_testbed.experiments.response import step_quality
 from ncs_testbed.experiments.runner import RunOutcome, RunSettings, split_delay_ns
@@ -68,8 +68,7 @@ def test_the_exact_rule_resolves_every_onset(point, monkeypatch, tmp_path):
 
 def test_records_that_are_not_exact_keep_the_floors():
     # Wall mode, random delays and loss: the fit starts at 1 s at the earliest, and a run
-    # lasts 3 s at least.
-    assert default_duration(100.0, periods=6) == (3.0, 1.0)
+    # lasts 3 s at least (default_duration's own floors: tests/test_onset_offline.py).
     omega = 100.0
     base = RunSettings()
     for other in (

@@ -2,8 +2,9 @@
 
 The file's place is known without computing it (:func:`metadata_path`), so that a lockstep
 launcher can start the node processes first and write the file while they start: its content
-(the exact margins) needs the theory's imports, about 0.6 s of CPU, and the recorder of a
-lockstep run waits for the file before it says it is ready (:mod:`ncs_testbed.ros.recorder`).
+(the exact margins) needs the theory's imports, 0.6–0.9 s of CPU in a fresh process (measured
+on a 2-core host), and the recorder of a lockstep run waits for the file before it says it is
+ready (:mod:`ncs_testbed.ros.recorder`).
 """
 
 from __future__ import annotations
